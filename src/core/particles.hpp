@@ -15,7 +15,8 @@ struct Particles {
   std::vector<double> x, y, z;     // centre position
   std::vector<double> vx, vy, vz;  // translational velocity
   std::vector<double> wx, wy, wz;  // angular velocity
-  std::vector<double> fx, fy, fz;  // force (sum of contact forces; gravity is added by the integrator)
+  std::vector<double> fx, fy,
+      fz;  // force (sum of contact forces; gravity is added by the integrator)
   std::vector<double> tx, ty, tz;  // torque
   // Per-particle constants.
   std::vector<double> radius;

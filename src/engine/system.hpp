@@ -1,0 +1,80 @@
+#pragma once
+/// \file The step loop: particles, walls, neighbour list, contact laws, velocity Verlet.
+///
+/// The engine knows neither tilting nor formulas: the protocol sets the gravity vector for each
+/// step, and the contact laws live in contact/. All quantities are in reduced units.
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <vector>
+
+#include "contact/contact_params.hpp"
+#include "core/particles.hpp"
+#include "core/vec3.hpp"
+#include "geometry/walls.hpp"
+#include "neighbor/neighbor_list.hpp"
+
+namespace tiltdem {
+
+/// Wall-clock time per phase of the step loop (seconds).
+struct PhaseTimes {
+  double forces = 0.0, neighbor = 0.0, integrate = 0.0, other = 0.0;
+  double total() const { return forces + neighbor + integrate + other; }
+};
+
+/// Per-step contact diagnostics gathered by the force loop.
+struct ContactStats {
+  std::uint64_t touching = 0;  // sphere-sphere pairs with overlap
+  std::uint64_t sliding = 0;   // of those, at the Coulomb cap
+  std::uint64_t wall_touching = 0;
+  std::uint64_t bridges = 0;  // pairs with a liquid bridge
+  std::uint64_t bonds = 0;    // pairs with an intact bond
+  double max_overlap = 0.0;   // largest overlap (reduced length)
+};
+
+class System {
+ public:
+  Particles particles;
+  std::vector<Wall> walls;
+  NeighborList neighbors;
+  ContactParams contact;
+  double dt = 0.0;
+  double time = 0.0;
+  std::uint64_t step_count = 0;
+  int sort_interval = 20;  // rebuilds between spatial re-sorts (0: never re-sort)
+
+  /// Prepares lists and initial forces; call after filling particles/walls/contact/dt.
+  void initialize(const Vec3& gravity);
+  /// One velocity-Verlet step; `gravity_next` is g at time + dt (the protocol may rotate it).
+  void step(const Vec3& gravity_next);
+  /// Current gravity vector (the one the last forces were combined with).
+  const Vec3& gravity() const { return gravity_; }
+
+  /// Reorders particles along the cell grid (improves memory locality); history is carried.
+  void sort_spatially();
+  /// Removes particles by flag (e.g. ejected over the downhill edge); history is carried.
+  void remove_particles(std::span<const std::uint8_t> flags);
+  /// Forces a neighbour rebuild at the next step (e.g. after moving particles by hand).
+  void invalidate_neighbors() { neighbors.invalidate(); }
+  /// Recomputes contact forces for the current state without advancing (after edits).
+  void recompute_forces();
+
+  const ContactStats& contact_stats() const { return stats_; }
+  const PhaseTimes& phase_times() const { return times_; }
+  void reset_phase_times() { times_ = {}; }
+
+  /// Total kinetic energy, translational + rotational.
+  double kinetic_energy() const;
+  /// Largest cohesion range of the active laws (beyond contact).
+  double interaction_range() const { return neighbors.range; }
+
+ private:
+  void compute_forces();
+  void rebuild_neighbors(std::span<const std::uint32_t> old_to_new = {});
+  Vec3 gravity_{};
+  ContactStats stats_;
+  PhaseTimes times_;
+  std::uint64_t rebuilds_since_sort_ = 0;
+};
+
+}  // namespace tiltdem

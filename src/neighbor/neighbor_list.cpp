@@ -1,0 +1,223 @@
+#include "neighbor/neighbor_list.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace tiltdem {
+
+namespace {
+
+struct OldEntry {
+  std::uint64_t key;  // (i << 32) | j with i < j in the new numbering
+  Vec3 xi;
+  std::uint8_t flags;
+};
+
+std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
+  return (static_cast<std::uint64_t>(i) << 32) | j;
+}
+
+}  // namespace
+
+double NeighborList::max_displacement2(const Particles& p) const {
+  double m = 0.0;
+  const std::size_t n = p.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const double dx = p.x[i] - bx[i], dy = p.y[i] - by[i], dz = p.z[i] - bz[i];
+    m = std::max(m, dx * dx + dy * dy + dz * dz);
+  }
+  return m;
+}
+
+void NeighborList::build(const Particles& p, std::span<const Wall> walls,
+                         std::span<const std::uint32_t> old_to_new) {
+  const std::size_t n = p.size();
+  const bool first = built_n_ == static_cast<std::size_t>(-1) && offset.empty();
+
+  // 1. The previous entries, renumbered into the current slots and sorted by pair key.
+  std::vector<OldEntry> old;
+  old.reserve(partner.size());
+  const std::size_t old_rows = offset.empty() ? 0 : offset.size() - 1;
+  bool renumbered = !old_to_new.empty();
+  for (std::size_t i = 0; i < old_rows; ++i) {
+    for (std::uint32_t e = offset[i]; e < offset[i + 1]; ++e) {
+      std::uint32_t a = static_cast<std::uint32_t>(i), b = partner[e];
+      Vec3 s = xi[e];
+      if (renumbered) {
+        a = old_to_new[a];
+        b = old_to_new[b];
+        if (a == removed_slot || b == removed_slot) continue;
+        if (a > b) {  // the pair is seen from the other side: n and v_t flip, so does xi
+          std::swap(a, b);
+          s = -s;
+        }
+      }
+      old.push_back({pair_key(a, b), s, flags[e]});
+    }
+  }
+  if (renumbered)
+    std::sort(old.begin(), old.end(),
+              [](const OldEntry& u, const OldEntry& v) { return u.key < v.key; });
+
+  struct OldWall {
+    std::uint64_t key;
+    Vec3 xi;
+    std::uint8_t flags;
+  };
+  std::vector<OldWall> old_w;
+  old_w.reserve(wall_particle.size());
+  for (std::size_t e = 0; e < wall_particle.size(); ++e) {
+    std::uint32_t a = wall_particle[e];
+    if (renumbered) {
+      a = old_to_new[a];
+      if (a == removed_slot) continue;
+    }
+    old_w.push_back({pair_key(a, wall_index[e]), wall_xi[e], wall_flags[e]});
+  }
+  if (renumbered)
+    std::sort(old_w.begin(), old_w.end(),
+              [](const OldWall& u, const OldWall& v) { return u.key < v.key; });
+
+  // 2. Cell grid over the particles' bounding box, cell edge >= largest cutoff.
+  double rmax = 0.0;
+  double lo[3] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+                  std::numeric_limits<double>::max()};
+  double hi[3] = {-lo[0], -lo[1], -lo[2]};
+  for (std::size_t i = 0; i < n; ++i) {
+    rmax = std::max(rmax, p.radius[i]);
+    lo[0] = std::min(lo[0], p.x[i]), hi[0] = std::max(hi[0], p.x[i]);
+    lo[1] = std::min(lo[1], p.y[i]), hi[1] = std::max(hi[1], p.y[i]);
+    lo[2] = std::min(lo[2], p.z[i]), hi[2] = std::max(hi[2], p.z[i]);
+  }
+  const double cut_extra = range + skin;
+  const double cell = std::max(2.0 * rmax + cut_extra, 1e-12);
+  long nc[3] = {1, 1, 1};
+  if (n > 0) {
+    for (int d = 0; d < 3; ++d) {
+      const double ext = hi[d] - lo[d];
+      nc[d] = std::clamp(static_cast<long>(ext / cell), 1L, 1L << 20);
+    }
+    // Keep the grid size bounded (a runaway particle must not allocate a huge grid).
+    while (static_cast<double>(nc[0]) * nc[1] * nc[2] > 8.0 * static_cast<double>(n) + 64) {
+      for (int d = 0; d < 3; ++d) nc[d] = std::max(1L, nc[d] / 2);
+    }
+  }
+  const double inv[3] = {nc[0] / std::max(hi[0] - lo[0], 1e-300),
+                         nc[1] / std::max(hi[1] - lo[1], 1e-300),
+                         nc[2] / std::max(hi[2] - lo[2], 1e-300)};
+  auto cell_coord = [&](double v, int d) {
+    return std::clamp(static_cast<long>((v - lo[d]) * inv[d]), 0L, nc[d] - 1);
+  };
+  const std::size_t ncell = static_cast<std::size_t>(nc[0] * nc[1] * nc[2]);
+  cell_start_.assign(ncell + 1, 0);
+  std::vector<std::uint32_t> cell_of(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const long c =
+        (cell_coord(p.z[i], 2) * nc[1] + cell_coord(p.y[i], 1)) * nc[0] + cell_coord(p.x[i], 0);
+    cell_of[i] = static_cast<std::uint32_t>(c);
+    ++cell_start_[c + 1];
+  }
+  for (std::size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+  cell_items_.resize(n);
+  {
+    std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    for (std::size_t i = 0; i < n; ++i)
+      cell_items_[fill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
+  }
+
+  // 3. New rows, merged with the old state.
+  std::vector<std::uint32_t> new_offset(n + 1, 0);
+  std::vector<std::uint32_t> new_partner;
+  std::vector<Vec3> new_xi;
+  std::vector<std::uint8_t> new_flags;
+  new_partner.reserve(partner.size() + n);
+  new_xi.reserve(partner.size() + n);
+  new_flags.reserve(partner.size() + n);
+  std::size_t op = 0;  // cursor into old
+  std::uint64_t carried = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    row_.clear();
+    const long cx = cell_coord(p.x[i], 0), cy = cell_coord(p.y[i], 1), cz = cell_coord(p.z[i], 2);
+    for (long z = std::max(0L, cz - 1); z <= std::min(nc[2] - 1, cz + 1); ++z)
+      for (long y = std::max(0L, cy - 1); y <= std::min(nc[1] - 1, cy + 1); ++y)
+        for (long x = std::max(0L, cx - 1); x <= std::min(nc[0] - 1, cx + 1); ++x) {
+          const std::size_t c = static_cast<std::size_t>((z * nc[1] + y) * nc[0] + x);
+          for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
+            const std::uint32_t j = cell_items_[k];
+            if (j <= i) continue;
+            const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+            const double rc = p.radius[i] + p.radius[j] + cut_extra;
+            if (dx * dx + dy * dy + dz * dz < rc * rc) row_.push_back(j);
+          }
+        }
+    std::sort(row_.begin(), row_.end());
+    for (const std::uint32_t j : row_) {
+      const std::uint64_t key = pair_key(static_cast<std::uint32_t>(i), j);
+      while (op < old.size() && old[op].key < key) {
+        if (old[op].flags & persistent_flags) ++stats.lost_states;
+        ++op;
+      }
+      if (op < old.size() && old[op].key == key) {
+        new_xi.push_back(old[op].xi);
+        new_flags.push_back(old[op].flags);
+        ++op;
+        ++carried;
+      } else {
+        new_xi.push_back(Vec3{});
+        new_flags.push_back(0);
+        if (!first) {
+          const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+          const double rc = p.radius[i] + p.radius[j];
+          if (dx * dx + dy * dy + dz * dz < rc * rc) ++stats.missed_contacts;
+        }
+      }
+      new_partner.push_back(j);
+    }
+    new_offset[i + 1] = static_cast<std::uint32_t>(new_partner.size());
+  }
+  for (; op < old.size(); ++op)
+    if (old[op].flags & persistent_flags) ++stats.lost_states;
+  offset = std::move(new_offset);
+  partner = std::move(new_partner);
+  xi = std::move(new_xi);
+  flags = std::move(new_flags);
+
+  // 4. Sphere-wall entries.
+  std::vector<std::uint32_t> nwp;
+  std::vector<std::uint8_t> nwi, nwf;
+  std::vector<Vec3> nwx;
+  std::size_t ow = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 pos = p.pos(i);
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      if (walls[w].distance(pos) >= p.radius[i] + cut_extra) continue;
+      const std::uint64_t key =
+          pair_key(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(w));
+      while (ow < old_w.size() && old_w[ow].key < key) ++ow;
+      nwp.push_back(static_cast<std::uint32_t>(i));
+      nwi.push_back(static_cast<std::uint8_t>(w));
+      if (ow < old_w.size() && old_w[ow].key == key) {
+        nwx.push_back(old_w[ow].xi);
+        nwf.push_back(old_w[ow].flags);
+        ++ow;
+      } else {
+        nwx.push_back(Vec3{});
+        nwf.push_back(0);
+      }
+    }
+  }
+  wall_particle = std::move(nwp);
+  wall_index = std::move(nwi);
+  wall_xi = std::move(nwx);
+  wall_flags = std::move(nwf);
+
+  bx = p.x;
+  by = p.y;
+  bz = p.z;
+  built_n_ = n;
+  ++stats.builds;
+  (void)carried;
+}
+
+}  // namespace tiltdem

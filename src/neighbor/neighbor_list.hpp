@@ -1,0 +1,72 @@
+#pragma once
+/// \file Verlet neighbour list with contact history.
+///
+/// Half list in CSR form: row i holds the partners j > i within R_i + R_j + range + skin at the
+/// last build, sorted by j. The pair state (tangential displacement, flags) is stored parallel to
+/// the entries. A rebuild merges the old sorted entries into the new ones (linear merge), so
+/// history survives rebuilds, re-sorting of particles in memory, and particle removal (pass an
+/// old-to-new slot map). Sphere-wall pairs have their own list, (particle, wall) sorted, with
+/// their own history.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "contact/pair_state.hpp"
+#include "core/particles.hpp"
+#include "core/vec3.hpp"
+#include "geometry/walls.hpp"
+
+namespace tiltdem {
+
+inline constexpr std::uint32_t removed_slot = 0xFFFFFFFFu;
+
+struct NeighborStats {
+  std::uint64_t builds = 0;
+  std::uint64_t missed_contacts = 0;  // touching pairs found at a rebuild that the old list lacked
+  std::uint64_t lost_states = 0;      // pairs with persistent state dropped by a rebuild
+};
+
+class NeighborList {
+ public:
+  double skin = 0.1;   // Verlet skin (reduced length)
+  double range = 0.0;  // interaction range beyond contact declared by the laws
+
+  // Sphere-sphere entries.
+  std::vector<std::uint32_t> offset;   // size n + 1
+  std::vector<std::uint32_t> partner;  // j of each entry
+  std::vector<Vec3> xi;                // tangential displacement
+  std::vector<std::uint8_t> flags;     // pair_flag bits
+  // Sphere-wall entries.
+  std::vector<std::uint32_t> wall_particle;
+  std::vector<std::uint8_t> wall_index;
+  std::vector<Vec3> wall_xi;
+  std::vector<std::uint8_t> wall_flags;
+
+  NeighborStats stats;
+
+  /// Rebuilds the lists. `old_to_new` (optional) maps the slots of the previous build to the
+  /// current ones (removed_slot for particles that were removed), when particles were re-sorted
+  /// or removed since; state is carried along.
+  void build(const Particles& p, std::span<const Wall> walls,
+             std::span<const std::uint32_t> old_to_new = {});
+
+  /// Largest squared displacement since the last build.
+  double max_displacement2(const Particles& p) const;
+  /// True when some particle moved more than half the skin since the last build.
+  bool needs_rebuild(const Particles& p) const {
+    return built_n_ != p.size() || max_displacement2(p) > 0.25 * skin * skin;
+  }
+  void invalidate() { built_n_ = static_cast<std::size_t>(-1); }
+  std::size_t size() const { return partner.size(); }
+  std::size_t built_size() const { return built_n_; }
+
+  // Positions at the last build (for the rebuild trigger).
+  std::vector<double> bx, by, bz;
+
+ private:
+  std::size_t built_n_ = static_cast<std::size_t>(-1);
+  // Scratch, kept to avoid reallocation.
+  std::vector<std::uint32_t> cell_start_, cell_items_, row_;
+};
+
+}  // namespace tiltdem
