@@ -18,6 +18,7 @@ set(TILTDEM_TEST_LABEL_SLOW "slow" CACHE STRING "ctest label of slow validation 
 find_package(fmt REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
@@ -43,7 +44,7 @@ file(GLOB_RECURSE TILTDEM_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER TILTDEM_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/.*")
 add_library(tiltdem_lib STATIC ${TILTDEM_LIB_SOURCES})
 target_include_directories(tiltdem_lib PUBLIC src ${HDF5_INCLUDE_DIRS})
-target_link_libraries(tiltdem_lib PUBLIC fmt::fmt tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES}
+target_link_libraries(tiltdem_lib PUBLIC fmt::fmt tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json ${HDF5_C_LIBRARIES}
                       PRIVATE tiltdem_warnings)
 target_compile_definitions(tiltdem_lib PUBLIC TILTDEM_VERSION="${PROJECT_VERSION}"
                            TILTDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
