@@ -39,7 +39,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   Vec3* __restrict hist = nl.xi.data();
   std::uint8_t* __restrict flg = nl.flags.data();
 
-  std::uint64_t touching = 0, sliding = 0, bridges = 0, bonds = 0;
+  std::uint64_t touching = 0, sliding = 0, bridges = 0, bonds = 0, active = 0;
   double max_overlap = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const double xi_ = px[i], yi = py[i], zi = pz[i], ri = rad[i], mi = mass[i];
@@ -78,6 +78,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
       sliding += (f & pair_flag::sliding) != 0;
       bridges += (f & pair_flag::bridge) != 0;
       bonds += (f & pair_flag::bond) != 0;
+      active += (f & (pair_flag::touching | pair_flag::bridge)) != 0;
       max_overlap = std::max(max_overlap, k.delta);
       fxi += out.force.x, fyi += out.force.y, fzi += out.force.z;
       txi += ri * out.arm.x, tyi += ri * out.arm.y, tzi += ri * out.arm.z;
@@ -125,6 +126,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   st.sliding = sliding;
   st.bridges = bridges;
   st.bonds = bonds;
+  st.active = active;
   st.wall_touching = wall_touching;
   st.max_overlap = max_overlap;
 }

@@ -49,6 +49,9 @@ class System {
   void step(const Vec3& gravity_next);
   /// Current gravity vector (the one the last forces were combined with).
   const Vec3& gravity() const { return gravity_; }
+  void set_gravity(const Vec3& g) { gravity_ = g; }
+  std::uint64_t rebuilds_since_sort() const { return rebuilds_since_sort_; }
+  void set_rebuilds_since_sort(std::uint64_t k) { rebuilds_since_sort_ = k; }
 
   /// Reorders particles along the cell grid (improves memory locality); history is carried.
   void sort_spatially();

@@ -220,4 +220,69 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   (void)carried;
 }
 
+std::vector<NeighborList::PairRecord> NeighborList::pair_records() const {
+  std::vector<PairRecord> out;
+  const std::size_t rows = offset.empty() ? 0 : offset.size() - 1;
+  for (std::size_t i = 0; i < rows; ++i)
+    for (std::uint32_t e = offset[i]; e < offset[i + 1]; ++e)
+      if (flags[e] != 0 || !(xi[e] == Vec3{}))
+        out.push_back({static_cast<std::uint32_t>(i), partner[e], xi[e], flags[e]});
+  return out;
+}
+
+std::vector<NeighborList::PairRecord> NeighborList::wall_records() const {
+  std::vector<PairRecord> out;
+  for (std::size_t e = 0; e < wall_particle.size(); ++e)
+    if (wall_flags[e] != 0 || !(wall_xi[e] == Vec3{}))
+      out.push_back({wall_particle[e], wall_index[e], wall_xi[e], wall_flags[e]});
+  return out;
+}
+
+void NeighborList::restore(const Particles& p, std::span<const Wall> walls,
+                           std::span<const double> bx_, std::span<const double> by_,
+                           std::span<const double> bz_, std::span<const PairRecord> pairs,
+                           std::span<const PairRecord> wall_pairs) {
+  Particles at_build = p;
+  at_build.x.assign(bx_.begin(), bx_.end());
+  at_build.y.assign(by_.begin(), by_.end());
+  at_build.z.assign(bz_.begin(), bz_.end());
+  const NeighborStats saved = stats;
+  offset.clear();
+  partner.clear();
+  xi.clear();
+  flags.clear();
+  wall_particle.clear();
+  wall_index.clear();
+  wall_xi.clear();
+  wall_flags.clear();
+  built_n_ = static_cast<std::size_t>(-1);
+  build(at_build, walls);
+  stats = saved;
+  for (const PairRecord& r : pairs) {
+    if (r.i + 1 >= offset.size()) continue;
+    const auto* b = partner.data() + offset[r.i];
+    const auto* e = partner.data() + offset[r.i + 1];
+    const auto* it = std::lower_bound(b, e, r.j);
+    if (it == e || *it != r.j) {
+      ++stats.lost_states;
+      continue;
+    }
+    const std::size_t k = static_cast<std::size_t>(it - partner.data());
+    xi[k] = r.xi;
+    flags[k] = r.flags;
+  }
+  std::size_t k = 0;
+  for (const PairRecord& r : wall_pairs) {
+    while (k < wall_particle.size() &&
+           (wall_particle[k] < r.i || (wall_particle[k] == r.i && wall_index[k] < r.j)))
+      ++k;
+    if (k < wall_particle.size() && wall_particle[k] == r.i && wall_index[k] == r.j) {
+      wall_xi[k] = r.xi;
+      wall_flags[k] = r.flags;
+    } else {
+      ++stats.lost_states;
+    }
+  }
+}
+
 }  // namespace tiltdem

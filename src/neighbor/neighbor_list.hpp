@@ -57,6 +57,22 @@ class NeighborList {
     return built_n_ != p.size() || max_displacement2(p) > 0.25 * skin * skin;
   }
   void invalidate() { built_n_ = static_cast<std::size_t>(-1); }
+
+  /// Persistent state of one pair, for checkpoints: slots (i < j, or i and the wall index).
+  struct PairRecord {
+    std::uint32_t i, j;
+    Vec3 xi;
+    std::uint8_t flags;
+  };
+  /// Pairs whose state is not zero.
+  std::vector<PairRecord> pair_records() const;
+  std::vector<PairRecord> wall_records() const;
+  /// Rebuilds exactly the list that was built from positions (bx, by, bz), then puts the given
+  /// pair states back; with the build positions of a checkpoint this reproduces the list of the
+  /// uninterrupted run, so a resumed run is bitwise identical.
+  void restore(const Particles& p, std::span<const Wall> walls, std::span<const double> bx_,
+               std::span<const double> by_, std::span<const double> bz_,
+               std::span<const PairRecord> pairs, std::span<const PairRecord> wall_pairs);
   std::size_t size() const { return partner.size(); }
   std::size_t built_size() const { return built_n_; }
 
