@@ -29,6 +29,7 @@ struct ContactStats {
   std::uint64_t wall_touching = 0;
   std::uint64_t bridges = 0;  // pairs with a liquid bridge
   std::uint64_t bonds = 0;    // pairs with an intact bond
+  std::uint64_t active = 0;   // pairs touching or bridged ([Oger] §5.2.1, PHYSICS §5.5.8)
   double max_overlap = 0.0;   // largest overlap (reduced length)
 };
 
