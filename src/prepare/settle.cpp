@@ -19,8 +19,12 @@ SettleReport settle(System& sys, const Vec3& g, const SettleCriteria& c,
   const double t0 = sys.time;
   const int every = std::max(1, c.check_every);
   while (true) {
-    for (int k = 0; k < every; ++k) sys.step(g);
-    r.steps += static_cast<std::uint64_t>(every);
+    // Checks fall on multiples of `every` in the global step count, so a run resumed from a
+    // checkpoint takes its decisions at the same steps as an uninterrupted one.
+    do {
+      sys.step(g);
+      ++r.steps;
+    } while (sys.step_count % static_cast<std::uint64_t>(every) != 0);
     r.time = sys.time - t0;
     r.max_speed = max_speed(sys.particles);
     r.ek_norm = sys.kinetic_energy() / c.ek_scale;
@@ -34,7 +38,7 @@ SettleReport settle(System& sys, const Vec3& g, const SettleCriteria& c,
       r.interrupted = true;
       break;
     }
-    if (c.max_time > 0 && r.time >= c.max_time) break;
+    if (c.max_time > 0 && sys.time >= c.max_time) break;  // absolute: settling starts at t = 0
   }
   return r;
 }
