@@ -28,6 +28,7 @@ endif()
 
 add_library(tiltdem_warnings INTERFACE)
 target_compile_options(tiltdem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local)
+add_compile_options(-ffp-contract=off)
 if(TILTDEM_WERROR)
   target_compile_options(tiltdem_warnings INTERFACE -Werror)
 endif()
