@@ -890,7 +890,12 @@ std::string Config::to_toml() const {
   std::string out =
       "# tiltdem configuration, fully resolved: every key, in SI units (angles in degrees).\n"
       "# Load it again with `tiltdem run THIS_FILE`.\n# sources: defaults";
-  for (const std::string& s : sources_) out += " < " + s;
+  for (const std::string& s : sources_) {
+    std::string one_line = s;  // a comment ends at a line break
+    std::replace_if(
+        one_line.begin(), one_line.end(), [](char c) { return c == '\n' || c == '\r'; }, ' ');
+    out += " < " + one_line;
+  }
   out += "\n";
   std::string_view section;
   for (std::size_t i = 0; i < schema.size(); ++i) {

@@ -64,7 +64,6 @@ TEST(ConfigSchema, names_are_unique_dotted_and_defaults_pass_their_own_checks) {
     for (std::size_t j = i + 1; j < schema.size(); ++j) EXPECT_NE(s.name, schema[j].name);
   }
   // Defaults go through the same reader as user input: each must load back from TOML.
-  Config c;
   for (const KeySpec& s : schema) {
     Config::from_toml_string(std::string(s.name) + " = " + to_toml_literal(s.default_value),
                              "defaults");
@@ -359,7 +358,7 @@ TEST(ConfigRoundTrip, to_toml_reloads_to_identical_values) {
   Config odd;
   odd.apply_override("contact.kt_over_kn=0.123456789012345678");
   odd.apply_override("capillary.norm_length=1.234e-9");
-  odd.apply_override("run.name=quote \" backslash \\ tab\tend");
+  odd.apply_override("run.name=quote \" backslash \\ tab\tend\nnext line");
   odd.apply_override("run.seed=9007199254740993");
   odd.apply_override("tilt.rate=3");
   odd.apply_override("capillary.alpha=[1e-300, -0.0, 2.5e10]");
