@@ -14,9 +14,9 @@ namespace tiltdem {
 
 namespace {
 
-/// Round-trip precision: LAMMPS reads back exactly the double we hold.
+/// Shortest text that reads back as exactly the double we hold.
 std::string num(double v) {
-  return fmt::format("{:.17g}", v);
+  return fmt::format("{}", v);
 }
 
 /// Restitution of a linear spring-dashpot of damping ratio zeta (inverse of
