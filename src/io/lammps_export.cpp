@@ -76,9 +76,7 @@ std::string input_lines(const ContactParams& cp, const Units& u, double skin_red
   line("# tiltdem contact law for LAMMPS (needs: units si, atom_style sphere; after read_data)");
   line(fmt::format("# tiltdem reduced units: length {} m, mass {} kg, time {} s", num(u.length),
                    num(u.mass), num(u.time)));
-  line(
-      "# normal:     F_n = k_n delta + m_eff gamma_n v_n   (tiltdem: b_n = 2 zeta sqrt(m_eff "
-      "k_n))");
+  line("# normal:     F_n = k_n delta + m_eff gamma_n v_n (tiltdem: b_n = 2 zeta sqrt(m_eff k_n))");
   line("# tangential: k_t xi + m_eff gamma_t v_t, capped at mu F_n; walls: same law, m_eff = m_i");
   line(fmt::format("# target restitution e = {:.6g} (zeta = {:.6g}) for every pair in tiltdem",
                    restitution_of(zeta), zeta));
@@ -98,8 +96,7 @@ std::string input_lines(const ContactParams& cp, const Units& u, double skin_red
                     restitution_of(lammps_zeta(g_wall, m_wall, cp.kn)),
                     restitution_of(lammps_zeta(g_wall, masses.max, cp.kn))));
   } else {
-    line(
-        "# gamma_n = b_n/m_eff for spheres of the largest size: exact for a monodisperse packing.");
+    line("# gamma_n = b_n/m_eff for spheres of the largest size: exact for one size of sphere.");
   }
   if (history && cp.rotation == HistoryRotation::rescale) {
     line("# note: gran/hooke/history projects the tangential spring on the new contact plane");

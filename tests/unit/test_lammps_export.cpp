@@ -584,3 +584,30 @@ TEST(LammpsRun, damped_oblique_impact_on_the_floor_matches_until_the_wall_contac
       before_pull, k, overall, a[3], b[3], a[7], b[7]);
   EXPECT_LT(before_pull, 1e-9);
 }
+
+TEST(LammpsRun, unequal_spheres_get_the_restitution_predicted_for_the_mean_pair_damping) {
+  if (!have_lammps()) GTEST_SKIP() << "no LAMMPS at " << lammps_executable();
+  // The polydisperse caveat, quantified: with gamma_n of the mean pair, a pair of other m_eff
+  // has zeta_LAMMPS = zeta sqrt(m_eff / m_mean_pair) and so another restitution than tiltdem's.
+  Case c(1000.0);
+  c.cp.tension_cut = false;
+  c.g_si = 0.0;
+  Particles p;
+  c.add(p, {9.5e-3, 10e-3, 10e-3}, 1.0e-3, {0.5, 0, 0}, {});
+  c.add(p, {10.5e-3, 10e-3, 10e-3}, 0.8e-3, {-0.5, 0, 0}, {});
+  const auto steps = static_cast<long>(0.4e-3 / (c.cp.dt * c.u.time));
+  const Trajectory lmp = run_lammps(c, p, steps, steps, "unequal", /*polydisperse_lines=*/true);
+  const Trajectory own = run_tiltdem(c, p, steps, steps).trajectory;
+  ASSERT_TRUE(lmp.count(steps));
+  auto restitution = [&](const Trajectory& t) {
+    return -(t.at(steps).at(1)[3] - t.at(steps).at(2)[3]) / 1.0;
+  };
+  const double m1 = p.mass[0], m2 = p.mass[1];
+  const double m_eff = m1 * m2 / (m1 + m2), m_mean_pair = 0.25 * (m1 + m2);
+  const double zeta = zeta_of(kRestitution) * std::sqrt(m_eff / m_mean_pair);
+  const double predicted = std::exp(-std::numbers::pi * zeta / std::sqrt(1.0 - zeta * zeta));
+  std::printf("unequal pair: LAMMPS e = %.5f (predicted %.5f), tiltdem e = %.5f\n",
+              restitution(lmp), predicted, restitution(own));
+  EXPECT_NEAR(restitution(lmp), predicted, 5e-4);
+  EXPECT_NEAR(restitution(own), kRestitution, 5e-4);
+}
