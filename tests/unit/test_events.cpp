@@ -42,10 +42,10 @@ struct Series {
   }
   // An avalanche on samples [k0, k1): fast flow, dβ/dα = 2, β rising by `rise` degrees.
   void avalanche(int k0, int k1, double rise = 4.0) {
-    for (int k = k0; k < static_cast<int>(s.size()); ++k) {
-      const double f = k < k1 ? static_cast<double>(k - k0 + 1) / (k1 - k0) : 1.0;
-      beta[k] += rise * f;
-      if (k < k1) {
+    for (auto k = static_cast<std::size_t>(k0); k < s.size(); ++k) {
+      const auto i = static_cast<int>(k);
+      beta[k] += rise * (i < k1 ? static_cast<double>(i - k0 + 1) / (k1 - k0) : 1.0);
+      if (i < k1) {
         s[k].mean_speed = 5e-3;
         s[k].dbeta_dalpha = 2.0;
         s[k].n_fast = 300;
@@ -393,6 +393,7 @@ TEST(AvalancheDetector, fed_by_the_slope_derivative) {
   // dβ/dα = 4 δα / 0.5 passes 0.5 once δα > 1/16°: at δα = 0.08°, the fifth sample of the flow.
   EXPECT_EQ(a.t_onset, sr.s[1004].t);
   EXPECT_NEAR(a.theta_m, 20.08 - 0.32, 1e-9);
+  EXPECT_NEAR(a.theta_s_peak, 20.0, 1e-9);  // the last sample before the flow
   EXPECT_NEAR(a.theta_r, 21.0 - 4.0, 1e-9);
   EXPECT_NEAR(a.delta_theta, 2.76, 1e-9);
 }
