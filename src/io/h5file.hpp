@@ -4,10 +4,12 @@
 // int64, string). The layout, the checksums and the versioning policy are in docs/formats.md,
 // section "State files (HDF5)".
 //
-// Writes are atomic: the file is written under `<path>.tmp.<pid>`, flushed, fsync'ed and renamed,
-// so a file under the final name is always complete. Reads verify everything (format, version,
-// completion marker, a CRC-32 per dataset and one over names, shapes and attributes) and turn
-// every problem into a FileError that names the file, the problem and a fix.
+// Writes are atomic: the file is built in memory, written under `<path>.tmp.<pid>` with its
+// header (holding the completion marker) last, fsync'ed and renamed, so a file under the final
+// name is always complete. Reads check the header, the size and a CRC-32 of every byte before
+// HDF5 parses anything, then the format, version, kind and a CRC-32 per dataset; every problem
+// becomes a FileError that names the file, the problem and a fix. Calls are serialised
+// internally (the HDF5 library is not thread-safe) and never print HDF5's error stack.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -59,8 +61,8 @@ struct StateDataset {
 /// digits and `_ - . +`). An attribute path is the path of the object it belongs to followed by
 /// its name: "/time" is an attribute of the root group, "/particles/count" one of the group or
 /// dataset "/particles" (a group that holds no dataset is created for it). Root attribute names
-/// `format`, `format_version`, `kind`, `created_by`, `content_crc32`, `complete` and dataset
-/// attribute name `crc32` belong to the file layer and cannot be used.
+/// `format`, `format_version`, `kind`, `created_by`, `complete` and the dataset attribute name
+/// `crc32` belong to the file layer and cannot be used.
 struct StateData {
   StateKind kind = StateKind::checkpoint;
   /// Program and version that wrote the file; empty means "tiltdem <this version>" on write.
@@ -114,10 +116,11 @@ bool bitwise_equal(const StateData& a, const StateData& b);
 std::uint32_t crc32(const void* data, std::size_t n, std::uint32_t crc = 0);
 
 namespace detail {
-/// Test hook: write_state_file calls it at stages "created" (temporary file created),
-/// "dataset" (after each dataset), "before_marker" (all written but the completion marker),
-/// "closed" (HDF5 file closed) and "before_rename" (fsync'ed). It may throw or kill the process to
-/// simulate an interrupted writer. nullptr (the default) disables it.
+/// Test hook: write_state_file calls it at stages "dataset" (after each dataset is added to the
+/// file image in memory), "created" (temporary file created, still empty), "body_written" (all
+/// but the header written: the file is incomplete) and "before_rename" (header written, file
+/// synced). It may throw or kill the process to simulate an interrupted writer. nullptr (the
+/// default) disables it.
 using StateWriteHook = void (*)(std::string_view stage);
 void set_state_write_hook(StateWriteHook hook);
 /// Name of the element type of a StateArray alternative: "float64", "int64", "uint64", "uint8".

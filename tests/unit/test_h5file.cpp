@@ -74,9 +74,48 @@ std::string read_bytes(const fs::path& p) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
+/// Writes `bytes` to `p`, in place when the size stays the same (truncating and rewriting a file
+/// costs milliseconds on ext4, which the byte-flipping test would pay thousands of times).
 void write_bytes(const fs::path& p, const std::string& bytes) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  std::error_code ec;
+  const bool same_size = fs::file_size(p, ec) == bytes.size() && !ec;
+  std::ofstream out(p, same_size ? std::ios::binary | std::ios::in | std::ios::out
+                                 : std::ios::binary | std::ios::trunc);
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+constexpr std::size_t kHeaderSize = 512;
+
+/// The header text of a state file up to (without) its header_crc32 line.
+std::string header_body(const std::string& bytes) {
+  const std::string text = bytes.substr(0, bytes.find('\0'));
+  return text.substr(0, text.find("header_crc32 "));
+}
+
+/// Replaces the header by `body` and a matching header_crc32 line, as a writer would.
+void set_header(std::string& bytes, const std::string& body) {
+  char crc[16];
+  std::snprintf(crc, sizeof crc, "%08x", crc32(body.data(), body.size()));
+  std::string header = body + "header_crc32 " + crc + "\n";
+  header.resize(kHeaderSize, '\0');
+  bytes.replace(0, kHeaderSize, header);
+}
+
+/// Replaces the line starting with `key` in the header (keeping the header's own CRC valid).
+void set_header_line(std::string& bytes, const std::string& key, const std::string& line) {
+  std::string body = header_body(bytes);
+  const std::size_t at = body.find(key);
+  ASSERT_NE(at, std::string::npos) << key;
+  body.replace(at, body.find('\n', at) + 1 - at, line.empty() ? "" : line + "\n");
+  set_header(bytes, body);
+}
+
+/// Makes the header's body_crc32 match the bytes after the header (as if a writer wrote them).
+void refresh_body_crc(std::string& bytes) {
+  char line[32];
+  std::snprintf(line, sizeof line, "body_crc32 %08x",
+                crc32(bytes.data() + kHeaderSize, bytes.size() - kHeaderSize));
+  set_header_line(bytes, "body_crc32 ", line);
 }
 
 /// The message of the FileError that reading `p` throws ("" with a test failure if none).
@@ -126,16 +165,6 @@ using StateFileDeathTest = StateFile;
 /// Opens a file with the plain HDF5 API (to make valid HDF5 edits a user or a program could make).
 hid_t open_rdwr(const fs::path& p) {
   return H5Fopen(p.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-}
-
-void set_root_int64(const fs::path& p, const char* name, std::int64_t value) {
-  const hid_t f = open_rdwr(p);
-  ASSERT_GE(f, 0);
-  const hid_t a = H5Aopen(f, name, H5P_DEFAULT);
-  ASSERT_GE(a, 0);
-  EXPECT_GE(H5Awrite(a, H5T_NATIVE_INT64, &value), 0);
-  H5Aclose(a);
-  H5Fclose(f);
 }
 
 std::uint32_t bitwise_crc32(const std::string& s) {
@@ -253,6 +282,16 @@ TEST_F(StateFile, invalid_data_is_refused_before_any_file_is_written) {
   EXPECT_EQ(other_files(dir_), std::vector<std::string>{});
 }
 
+TEST_F(StateFile, missing_directory_is_refused_by_name) {
+  try {
+    write_state_file(path("nowhere") / "a.h5", sample_state());
+    ADD_FAILURE() << "no throw";
+  } catch (const FileError& e) {
+    EXPECT_TRUE(contains(e.what(), "directory '" + path("nowhere").string() + "' does not exist"))
+        << e.what();
+  }
+}
+
 TEST_F(StateFile, attribute_on_a_group_without_datasets_creates_the_group) {
   StateData d;
   d.set_attribute("/protocol/phase", "settle");
@@ -275,6 +314,23 @@ TEST_F(StateFile, text_file_is_not_an_hdf5_file) {
   EXPECT_TRUE(contains(msg, path("notes.h5").string())) << msg;
 }
 
+namespace {
+/// Sets a variable-length string attribute on the root group (as h5py would write it).
+void set_root_string(const fs::path& p, const char* name, const char* value) {
+  const hid_t f = open_rdwr(p);
+  ASSERT_GE(f, 0);
+  const hid_t type = H5Tcopy(H5T_C_S1);
+  H5Tset_size(type, H5T_VARIABLE);
+  const hid_t space = H5Screate(H5S_SCALAR);
+  const hid_t a = H5Acreate2(f, name, type, space, H5P_DEFAULT, H5P_DEFAULT);
+  H5Awrite(a, type, &value);
+  H5Aclose(a);
+  H5Sclose(space);
+  H5Tclose(type);
+  H5Fclose(f);
+}
+}  // namespace
+
 TEST_F(StateFile, foreign_hdf5_file_is_not_a_tiltdem_state_file) {
   {
     const hid_t f = H5Fcreate(path("foreign.h5").c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
@@ -292,44 +348,50 @@ TEST_F(StateFile, foreign_hdf5_file_is_not_a_tiltdem_state_file) {
   const std::string msg = read_error(path("foreign.h5"));
   EXPECT_TRUE(contains(msg, "not a tiltdem state file (missing format attribute)")) << msg;
 
-  // Another program's file with a `format` attribute of its own (a variable-length string).
-  {
-    const hid_t f = H5Fopen(path("foreign.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    ASSERT_GE(f, 0);
-    const hid_t type = H5Tcopy(H5T_C_S1);
-    H5Tset_size(type, H5T_VARIABLE);
-    const hid_t space = H5Screate(H5S_SCALAR);
-    const hid_t a = H5Acreate2(f, "format", type, space, H5P_DEFAULT, H5P_DEFAULT);
-    const char* value = "netcdf-like";
-    H5Awrite(a, type, &value);
-    H5Aclose(a);
-    H5Sclose(space);
-    H5Tclose(type);
-    H5Fclose(f);
-  }
+  // Another program's file with a `format` attribute of its own.
+  set_root_string(path("foreign.h5"), "format", "netcdf-like");
   const std::string msg2 = read_error(path("foreign.h5"));
   EXPECT_TRUE(contains(msg2, "not a tiltdem state file (format is 'netcdf-like'")) << msg2;
 }
 
+TEST_F(StateFile, state_file_that_lost_its_header_is_refused) {
+  // What h5repack makes of a state file: the HDF5 content without the user block.
+  write_state_file(path("a.h5"), sample_state());
+  write_bytes(path("repacked.h5"), read_bytes(path("a.h5")).substr(kHeaderSize));
+  const std::string msg = read_error(path("repacked.h5"));
+  EXPECT_TRUE(contains(msg, "a tiltdem state file that lost its header")) << msg;
+}
+
 TEST_F(StateFile, newer_format_version_is_refused_naming_both_versions) {
   write_state_file(path("a.h5"), sample_state());
-  set_root_int64(path("a.h5"), "format_version", 7);
-  const std::string msg = read_error(path("a.h5"));
-  EXPECT_TRUE(contains(msg, "format version 7 is newer than this program supports (1)")) << msg;
-  set_root_int64(path("a.h5"), "format_version", 0);
-  EXPECT_TRUE(contains(read_error(path("a.h5")), "invalid format version 0"));
+  std::string bytes = read_bytes(path("a.h5"));
+  set_header_line(bytes, "format_version ", "format_version 7");
+  write_bytes(path("v7.h5"), bytes);
+  const std::string msg = read_error(path("v7.h5"));
+  EXPECT_TRUE(contains(msg,
+                       "format version 7 is newer than this program supports (1); read it "
+                       "with a newer version of tiltdem"))
+      << msg;
+  set_header_line(bytes, "format_version ", "format_version 0");
+  write_bytes(path("v0.h5"), bytes);
+  EXPECT_TRUE(contains(read_error(path("v0.h5")), "damaged header: file is corrupted"));
 }
 
 TEST_F(StateFile, file_without_completion_marker_is_incomplete) {
   write_state_file(path("a.h5"), sample_state());
-  {
-    const hid_t f = open_rdwr(path("a.h5"));
-    ASSERT_GE(f, 0);
-    EXPECT_GE(H5Adelete(f, "complete"), 0);
-    H5Fclose(f);
-  }
-  const std::string msg = read_error(path("a.h5"));
+  std::string bytes = read_bytes(path("a.h5"));
+  // What a writer killed after the HDF5 part leaves: no header at all.
+  std::string blank = bytes;
+  std::fill(blank.begin(), blank.begin() + kHeaderSize, '\0');
+  write_bytes(path("blank.h5"), blank);
+  const std::string msg = read_error(path("blank.h5"));
   EXPECT_TRUE(contains(msg, "truncated or incomplete file (no completion marker)")) << msg;
+  EXPECT_TRUE(contains(msg, "interrupted writer or partial copy")) << msg;
+  // A header without its `complete` line.
+  set_header_line(bytes, "complete", "");
+  write_bytes(path("unfinished.h5"), bytes);
+  const std::string msg2 = read_error(path("unfinished.h5"));
+  EXPECT_TRUE(contains(msg2, "truncated or incomplete file (no completion marker)")) << msg2;
 }
 
 TEST_F(StateFile, wrong_kind_is_refused) {
@@ -346,17 +408,20 @@ TEST_F(StateFile, truncated_file_is_refused_at_every_cut) {
   write_state_file(path("a.h5"), sample_state());
   const std::string bytes = read_bytes(path("a.h5"));
   const std::size_t n = bytes.size();
-  for (const std::size_t cut : {std::size_t{0}, std::size_t{1}, std::size_t{5}, std::size_t{8},
-                                std::size_t{20}, std::size_t{47}, std::size_t{48}, std::size_t{100},
-                                std::size_t{600}, n / 4, n / 2, 3 * n / 4, n - 100, n - 9, n - 1}) {
+  for (const std::size_t cut :
+       {std::size_t{0}, std::size_t{1}, std::size_t{5}, std::size_t{13}, std::size_t{14},
+        std::size_t{60}, std::size_t{511}, std::size_t{512}, std::size_t{600}, n / 4, n / 2,
+        3 * n / 4, n - 100, n - 1}) {
     write_bytes(path("cut.h5"), bytes.substr(0, cut));
     const std::string msg = read_error(path("cut.h5"));
     EXPECT_TRUE(contains(msg, path("cut.h5").string())) << msg;
     EXPECT_TRUE(contains(msg, "truncated or incomplete file")) << "cut at " << cut << ": " << msg;
   }
+  write_bytes(path("longer.h5"), bytes + "appended");
+  EXPECT_TRUE(contains(read_error(path("longer.h5")), "but its header says"));
 }
 
-TEST_F(StateFile, flipped_byte_in_dataset_values_names_the_dataset) {
+TEST_F(StateFile, flipped_byte_in_dataset_values_is_a_checksum_mismatch) {
   write_state_file(path("a.h5"), sample_state());
   haddr_t offset = HADDR_UNDEF;
   {
@@ -369,22 +434,32 @@ TEST_F(StateFile, flipped_byte_in_dataset_values_names_the_dataset) {
   }
   ASSERT_NE(offset, HADDR_UNDEF);
   std::string bytes = read_bytes(path("a.h5"));
+  ASSERT_LT(offset + 17, bytes.size());
   bytes[offset + 17] = static_cast<char>(bytes[offset + 17] ^ 0x04);
   write_bytes(path("a.h5"), bytes);
   const std::string msg = read_error(path("a.h5"));
-  EXPECT_TRUE(contains(msg, "checksum mismatch in dataset /particles/pos: file is corrupted"))
+  EXPECT_TRUE(contains(msg,
+                       "checksum mismatch (its bytes changed after it was written): file is "
+                       "corrupted; use an earlier checkpoint or write the file again"))
       << msg;
+  // Behind a matching file checksum (a second line of defence), the dataset's own CRC-32.
+  refresh_body_crc(bytes);
+  write_bytes(path("a.h5"), bytes);
+  const std::string msg2 = read_error(path("a.h5"));
+  EXPECT_TRUE(contains(msg2, "checksum mismatch in dataset /particles/pos: file is corrupted"))
+      << msg2;
 }
 
 TEST_F(StateFile, flipped_byte_in_metadata_is_refused) {
   write_state_file(path("a.h5"), sample_state());
   const std::string good = read_bytes(path("a.h5"));
-  // The superblock (end-of-file address field), the root attribute `format`, a group's link name.
-  const std::size_t format_at = good.find("tiltdem-state");
+  // The header's kind, HDF5's superblock, the root attribute `format`, a link name.
+  const std::size_t kind_at = good.find("kind checkpoint");
+  const std::size_t format_at = good.find("tiltdem-state", kHeaderSize);
   const std::size_t name_at = good.find("field7");
   ASSERT_NE(format_at, std::string::npos);
   ASSERT_NE(name_at, std::string::npos);
-  for (const std::size_t at : {std::size_t{30}, format_at + 3, name_at + 5}) {
+  for (const std::size_t at : {kind_at + 6, kHeaderSize + 30, format_at + 3, name_at + 5}) {
     std::string bytes = good;
     bytes[at] = static_cast<char>(bytes[at] ^ 0x01);
     write_bytes(path("bad.h5"), bytes);
@@ -393,32 +468,30 @@ TEST_F(StateFile, flipped_byte_in_metadata_is_refused) {
   }
 }
 
-TEST_F(StateFile, flipped_bytes_anywhere_are_refused_or_harmless) {
+TEST_F(StateFile, flipped_bytes_anywhere_are_refused) {
   const StateData written = sample_state();
   write_state_file(path("a.h5"), written);
   const std::string good = read_bytes(path("a.h5"));
-  std::size_t refused = 0, harmless = 0;
-  // Every 5th byte, with a one-bit and an all-bits flip; never accepted with other values.
-  for (std::size_t at = 0; at < good.size(); at += 5) {
+  std::size_t refused = 0, tried = 0;
+  // Every 3rd byte, one bit and all bits; a read either refuses or returns the data unchanged.
+  for (std::size_t at = 0; at < good.size(); at += 3) {
     for (const int mask : {0x10, 0xFF}) {
       std::string bytes = good;
       bytes[at] = static_cast<char>(bytes[at] ^ mask);
       write_bytes(path("bad.h5"), bytes);
+      ++tried;
       try {
         const StateData back = read_state_file(path("bad.h5"), std::nullopt);
         ASSERT_TRUE(bitwise_equal(back, written)) << "offset " << at << " accepted with changes";
-        ++harmless;
       } catch (const FileError&) {
         ++refused;
       }
     }
   }
-  std::cout << "file " << good.size() << " bytes: " << refused << " flips refused, " << harmless
-            << " harmless (unused bytes)\n";
-  EXPECT_GT(refused, harmless);
+  EXPECT_EQ(refused, tried) << "of " << good.size() << " bytes";
 }
 
-TEST_F(StateFile, valid_hdf5_edits_fail_the_checksums) {
+TEST_F(StateFile, valid_hdf5_edits_fail_the_checksum) {
   write_state_file(path("a.h5"), sample_state());
   const std::string good = read_bytes(path("a.h5"));
   const auto edited = [&](auto&& edit) {
@@ -429,30 +502,30 @@ TEST_F(StateFile, valid_hdf5_edits_fail_the_checksums) {
     H5Fclose(f);
     return read_error(path("e.h5"));
   };
-  const std::string meta = "checksum mismatch in the file's names, shapes or attributes";
+  const std::string changed = "checksum mismatch (its bytes changed after it was written)";
   std::string msg = edited([](hid_t f) {
     const hid_t a = H5Aopen(f, "time", H5P_DEFAULT);
     const double t = 13.0;
     H5Awrite(a, H5T_NATIVE_DOUBLE, &t);
     H5Aclose(a);
   });
-  EXPECT_TRUE(contains(msg, meta)) << msg;
+  EXPECT_TRUE(contains(msg, changed)) << msg;
   msg = edited([](hid_t f) { H5Lmove(f, "/particles/field3", f, "/particles/fieldX", 0, 0); });
-  EXPECT_TRUE(contains(msg, meta)) << msg;
+  EXPECT_TRUE(contains(msg, changed)) << msg;
   msg = edited([](hid_t f) {
     const hid_t ds = H5Dopen2(f, "/particles/id", H5P_DEFAULT);
     const std::int64_t v[5] = {1, 2, 3, 4, 5};
     H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v);
     H5Dclose(ds);
   });
-  EXPECT_TRUE(contains(msg, "checksum mismatch in dataset /particles/id")) << msg;
+  EXPECT_TRUE(contains(msg, changed)) << msg;
 }
 
 namespace {
 int g_hook_calls = 0;
 std::string g_kill_stage;
 void throw_at_third_dataset(std::string_view stage) {
-  if (stage == "dataset" && ++g_hook_calls == 3) throw std::runtime_error("interrupted");
+  if (stage == "dataset" && ++g_hook_calls % 3 == 0) throw std::runtime_error("interrupted");
 }
 void kill_at_stage(std::string_view stage) {
   if (stage == g_kill_stage) ::kill(::getpid(), SIGKILL);
@@ -475,16 +548,15 @@ TEST_F(StateFile, writer_that_throws_midway_leaves_the_old_file_intact) {
 TEST_F(StateFileDeathTest, killed_writer_never_leaves_a_file_under_the_final_name) {
   StateData old_state = sample_state();
   old_state.set_attribute("/time", 1.0);
-  for (const std::string stage :
-       {"created", "dataset", "before_marker", "closed", "before_rename"}) {
+  for (const std::string stage : {"dataset", "created", "body_written", "before_rename"}) {
     SCOPED_TRACE(stage);
     write_state_file(path("old.h5"), old_state);
     g_kill_stage = stage;
+    // Replacing an existing file, and writing a new one.
     EXPECT_EXIT(
         {
           detail::set_state_write_hook(kill_at_stage);
           write_state_file(path("old.h5"), sample_state());
-          write_state_file(path("new.h5"), sample_state());
         },
         ::testing::KilledBySignal(SIGKILL), "");
     EXPECT_EXIT(
@@ -495,16 +567,17 @@ TEST_F(StateFileDeathTest, killed_writer_never_leaves_a_file_under_the_final_nam
         ::testing::KilledBySignal(SIGKILL), "");
     EXPECT_TRUE(bitwise_equal(read_state_file(path("old.h5"), std::nullopt), old_state));
     EXPECT_FALSE(fs::exists(path("new.h5")));
-    // The killed writers' temporaries: refused while unfinished, complete once closed.
+    // The killed writers' temporaries (none before the file is created): refused while
+    // unfinished; complete only once synced, just before the rename.
     const std::vector<std::string> left = other_files(dir_, "old.h5");
-    EXPECT_EQ(left.size(), 2u);
+    EXPECT_EQ(left.size(), stage == "dataset" ? 0u : 2u);
     for (const std::string& name : left) {
       EXPECT_TRUE(contains(name, ".h5.tmp.")) << name;
-      if (stage == "closed" || stage == "before_rename") {
+      if (stage == "before_rename") {
         EXPECT_NO_THROW(read_state_file(path(name), std::nullopt));
       } else {
         const std::string msg = read_error(path(name));
-        EXPECT_TRUE(contains(msg, "truncated or incomplete") || contains(msg, "corrupted")) << msg;
+        EXPECT_TRUE(contains(msg, "truncated or incomplete file")) << msg;
       }
       fs::remove(path(name));
     }
@@ -533,7 +606,7 @@ namespace {
 TEST_F(StateFileDeathTest, failed_write_is_reported_and_leaves_no_file) {
   // A file-size limit makes the writes fail the way a full disk does, with EFBIG.
   EXPECT_EXIT(write_over_file_size_limit(dir_), ::testing::ExitedWithCode(0),
-              "big.h5': cannot write: writing dataset /particles/x failed \\(File too large\\)");
+              "big.h5': cannot write: writing the file failed \\(File too large\\)");
 }
 
 TEST_F(StateFile, full_disk_is_reported_as_such) {
@@ -639,18 +712,33 @@ TEST_F(StateFile, python_snippets_of_the_format_doc_run_on_a_written_file) {
                        path("out"));
     EXPECT_EQ(rc, 0) << "snippet " << k << ":\n" << blocks[k] << read_bytes(path("out"));
   }
-  // The verifying snippet (the second) must refuse values changed behind the checksums' back.
-  const hid_t f = open_rdwr(path("a.h5"));
-  ASSERT_GE(f, 0);
-  const hid_t ds = H5Dopen2(f, "/particles/id", H5P_DEFAULT);
-  const std::int64_t v[5] = {1, 2, 3, 4, 5};
-  H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v);
-  H5Dclose(ds);
-  H5Fclose(f);
+  // The verifying snippet (the second) refuses a changed file, and names a dataset whose values
+  // changed behind a matching file checksum.
   const fs::path verify = path("snippet1.py");
+  const std::string good = read_bytes(path("a.h5"));
+  std::string bytes = good;
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x01);
+  write_bytes(path("a.h5"), bytes);
   EXPECT_NE(run("/usr/bin/python3 '" + verify.string() + "' '" + path("a.h5").string() + "'",
                 path("out")),
-            0)
+            0);
+  EXPECT_TRUE(contains(read_bytes(path("out")), "checksum mismatch")) << read_bytes(path("out"));
+  write_bytes(path("a.h5"), good);
+  {
+    const hid_t f = open_rdwr(path("a.h5"));
+    ASSERT_GE(f, 0);
+    const hid_t ds = H5Dopen2(f, "/particles/id", H5P_DEFAULT);
+    const std::int64_t v[5] = {1, 2, 3, 4, 5};
+    H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v);
+    H5Dclose(ds);
+    H5Fclose(f);
+  }
+  bytes = read_bytes(path("a.h5"));
+  refresh_body_crc(bytes);
+  write_bytes(path("a.h5"), bytes);
+  EXPECT_NE(run("/usr/bin/python3 '" + verify.string() + "' '" + path("a.h5").string() + "'",
+                path("out")),
+            0);
+  EXPECT_TRUE(contains(read_bytes(path("out")), "checksum mismatch in dataset /particles/id"))
       << read_bytes(path("out"));
-  EXPECT_TRUE(contains(read_bytes(path("out")), "/particles/id")) << read_bytes(path("out"));
 }
