@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "engine/system.hpp"
@@ -74,12 +75,14 @@ TEST(CollisionTime, damped_contact_lasts_tc_of_damped_oscillator) {
 TEST(Restitution, restitution_matches_input_e08_e09_at_tc_over_50) {
   for (double e : {0.8, 0.9}) {
     const Collision c = head_on(e, 50.0);
+    std::printf("[measured] sphere-sphere e = %.2f: e_meas = %.5f\n", e, c.e_measured);
     EXPECT_NEAR(c.e_measured, e, 0.01 * e) << "e = " << e;
   }
 }
 
 TEST(Restitution, restitution_matches_input_e05_at_tc_over_100) {
   const Collision c = head_on(0.5, 100.0);
+  std::printf("[measured] sphere-sphere e = 0.50: e_meas = %.5f\n", c.e_measured);
   EXPECT_NEAR(c.e_measured, 0.5, 0.005);
 }
 
@@ -93,4 +96,49 @@ TEST(Restitution, unequal_masses_give_the_same_restitution) {
 TEST(Restitution, tension_cut_raises_measured_restitution_as_computed) {
   EXPECT_NEAR(head_on(0.8, 50.0, 1.0, true).e_measured, 0.808, 0.003);
   EXPECT_NEAR(head_on(0.5, 100.0, 1.0, true).e_measured, 0.549, 0.005);
+}
+
+namespace {
+
+/// Normal impact of a sphere (m = 1, R = 0.5) on the floor, no gravity; m_eff = m.
+double wall_restitution(double e, double steps_per_tc, bool tension_cut = false) {
+  System s;
+  const double r = 0.5;
+  s.particles.add({0.0, 0.0, r + 0.01}, r, 6.0 / std::numbers::pi);
+  const double v0 = 1e-3;
+  s.particles.vz = {-v0};
+  Wall floor;
+  floor.normal = {0.0, 0.0, 1.0};
+  floor.offset = 0.0;
+  s.walls = {floor};
+  s.contact.kn = 1.0;
+  s.contact.mu_wall = 0.0;
+  s.contact.tension_cut = tension_cut;
+  s.contact.set_restitution(e);
+  s.dt = s.contact.collision_time(s.particles.mass[0]) / steps_per_tc;
+  s.initialize({});
+  bool touched = false;
+  for (int k = 0; k < 1000000; ++k) {
+    s.step({});
+    const bool touching = s.particles.z[0] < r;
+    touched = touched || touching;
+    if (touched && !touching) break;
+  }
+  s.step({});
+  return s.particles.vz[0] / v0;
+}
+
+}  // namespace
+
+TEST(Restitution, sphere_wall_restitution_matches_input) {
+  for (double e : {0.5, 0.8, 0.9}) {
+    const double e_meas = wall_restitution(e, e == 0.5 ? 100.0 : 50.0);
+    std::printf("[measured] sphere-wall e = %.2f: e_meas = %.5f\n", e, e_meas);
+    EXPECT_NEAR(e_meas, e, 0.01 * e) << "e = " << e;
+  }
+}
+
+TEST(Restitution, sphere_wall_with_tension_cut_as_sphere_sphere) {
+  EXPECT_NEAR(wall_restitution(0.8, 50.0, true), 0.808, 0.003);
+  EXPECT_NEAR(wall_restitution(0.5, 100.0, true), 0.549, 0.005);
 }
