@@ -84,7 +84,8 @@ TEST(StaticFriction, locked_sphere_sticks_when_tan_psi_below_mu) {
           "%.3e D), displacement in 1 s = %.3e D\n",
           ratio, static_cast<int>(variant), x_ref.x, g0 * std::sin(psi) / inc.s.contact.kt, disp);
       EXPECT_LT(disp, 1e-6) << "tan(psi)/mu = " << ratio;
-      EXPECT_EQ(inc.s.contact_stats().sliding, 0u);
+      ASSERT_EQ(inc.s.neighbors.wall_flags.size(), 1u);
+      EXPECT_EQ(inc.s.neighbors.wall_flags[0] & pair_flag::sliding, 0);
       // The friction force balances the downhill weight.
       EXPECT_NEAR(inc.s.particles.fx[0], -g0 * std::sin(psi), 1e-9 * g0);
     }
@@ -125,7 +126,8 @@ TEST(RollingFriction, free_sphere_rolls_without_slipping_a_5_7_g_sin_psi) {
                 psi * 180.0 / std::numbers::pi, a / expected - 1.0, slip / p.vx[0]);
     EXPECT_NEAR(a, expected, 0.01 * expected);
     EXPECT_LT(std::abs(slip), 1e-6 * p.vx[0]);
-    EXPECT_EQ(inc.s.contact_stats().sliding, 0u);
+    ASSERT_EQ(inc.s.neighbors.wall_flags.size(), 1u);
+    EXPECT_EQ(inc.s.neighbors.wall_flags[0] & pair_flag::sliding, 0);
   }
 }
 
