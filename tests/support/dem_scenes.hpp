@@ -12,6 +12,14 @@
 
 namespace tiltdem::test {
 
+/// Sanitizer and Debug builds run tens of times slower: long runs are shortened by this factor
+/// there (tolerances unchanged); Release builds run the full acceptance length.
+#if defined(__SANITIZE_ADDRESS__) || !defined(NDEBUG)
+inline constexpr long long_run_divisor = 10;
+#else
+inline constexpr long long_run_divisor = 1;
+#endif
+
 /// Density that gives m = 1 to a sphere of diameter 1.
 inline constexpr double unit_density = 6.0 / std::numbers::pi;
 
