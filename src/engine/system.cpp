@@ -19,7 +19,7 @@ void System::initialize(const Vec3& gravity) {
   contact.dt = dt;
   neighbors.invalidate();
   rebuild_neighbors();
-  compute_forces();
+  compute_forces_frozen();
 }
 
 void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
@@ -36,10 +36,25 @@ void System::compute_forces() {
   times_.forces += seconds_since(t0);
 }
 
+void System::compute_forces_frozen() {
+  // Evaluating the laws advances the contact history (xi += v_t dt, re-capping of sliding
+  // contacts); that belongs to a step. Here the forces of the current state are wanted and the
+  // stored state must stay as it is: evaluate with no increment, then restore the pair state.
+  const std::vector<Vec3> xi = neighbors.xi, wall_xi = neighbors.wall_xi;
+  const std::vector<std::uint8_t> flags = neighbors.flags, wall_flags = neighbors.wall_flags;
+  contact.dt = 0.0;
+  compute_forces();
+  contact.dt = dt;
+  neighbors.xi = xi;
+  neighbors.wall_xi = wall_xi;
+  neighbors.flags = flags;
+  neighbors.wall_flags = wall_flags;
+}
+
 void System::recompute_forces() {
   contact.dt = dt;
   if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
-  compute_forces();
+  compute_forces_frozen();
 }
 
 void System::step(const Vec3& gravity_next) {
@@ -134,7 +149,7 @@ void System::remove_particles(std::span<const std::uint8_t> flags) {
     if (!flags[i]) old_to_new[i] = w++;
   particles.remove_if(flags);
   rebuild_neighbors(old_to_new);
-  compute_forces();
+  compute_forces_frozen();
 }
 
 double System::kinetic_energy() const {

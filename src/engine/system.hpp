@@ -70,6 +70,8 @@ class System {
 
  private:
   void compute_forces();
+  /// Forces of the current state without advancing the contact history (state restored).
+  void compute_forces_frozen();
   void rebuild_neighbors(std::span<const std::uint32_t> old_to_new = {});
   Vec3 gravity_{};
   ContactStats stats_;
