@@ -303,3 +303,12 @@ TEST(ObliqueImpact, sticking_stiff_damped_tangential_contact_leaves_rolling_5_7)
   EXPECT_NEAR(im.vt1 / vt, 5.0 / 7.0, 1e-3);
   EXPECT_NEAR(im.spin1 / vt, -5.0 / 7.0, 1e-3);
 }
+
+// A rotation-locked sphere (inv_inertia = 0) has no rotational kinetic energy (not 0 * inf).
+TEST(StaticFriction, locked_sphere_kinetic_energy_is_translational) {
+  Incline inc;
+  setup_incline(inc, deg(30.0), 0.4, true);
+  run_for(inc.s, inc.g, 100.0);
+  const Particles& p = inc.s.particles;
+  EXPECT_DOUBLE_EQ(inc.s.kinetic_energy(), 0.5 * p.mass[0] * norm2(p.vel(0)));
+}
