@@ -1,0 +1,35 @@
+#pragma once
+// `tiltdem bench`: throughput of the time-stepping loop on a settled packing (SPEC §4, §7).
+#include <cstdint>
+#include <string>
+
+#include "engine/system.hpp"
+#include "experiment/experiment.hpp"
+
+namespace tiltdem {
+
+struct BenchOptions {
+  std::size_t n = 16000;
+  std::uint64_t steps = 2000;
+  int threads = 1;
+  std::string model = "dry";   // dry | capillary
+  std::string export_dir;      // write packing.data + in.contact for the LAMMPS comparison
+  std::string packing_cache;   // reuse/keep the settled packing here ("" = none)
+  std::uint64_t seed = 1;
+};
+
+struct BenchResult {
+  std::size_t n = 0;
+  std::uint64_t steps = 0;
+  double seconds = 0;
+  double particle_steps_per_s = 0;
+  PhaseTimes times;
+  double contacts_per_particle = 0;
+  std::uint64_t rebuilds = 0;
+  std::uint64_t missed_contacts = 0;
+  double prepare_seconds = 0;
+};
+
+BenchResult run_bench(const BenchOptions& opt, const LogFn& log);
+
+}  // namespace tiltdem
