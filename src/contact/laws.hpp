@@ -7,6 +7,15 @@
 ///  - `needs_history`: whether the stored tangential displacement is used;
 ///  - `range()`: how far beyond contact (gap s > 0) the law acts, so the neighbour list can
 ///    extend its cutoff.
+/// A cohesion policy may also provide hooks (detected at compile time; defaults in brackets):
+///  - `holds_contact(k, flags)`: the contact branch (spring, dashpot, tangential history) also
+///    applies at delta <= 0, e.g. for an intact bond [false];
+///  - `allow_tension(flags)`: the contact normal force is not clamped at zero [false];
+///  - `tangential_cap(k, flags, fn, f_attr)`: the Coulomb limit F_crit [mu max(fn, 0)];
+///  - `release(k, flags, fn, sliding)`: after the contact forces are known, whether the cohesive
+///    state breaks under them (it clears its flag and returns true); the pair is then evaluated
+///    again, in the same step, from the same history, without that state [false].
+/// Damping never depends on the cohesive force (PHYSICS §5.6).
 /// The force loops (engine/forces.hpp) are written once and instantiated per law; there are no
 /// per-pair virtual calls. Conventions (PHYSICS.md, header): n points from i to j, overlap
 /// delta = R_i + R_j - d, v_c is the velocity of i's contact point relative to j's, forces are
@@ -31,6 +40,8 @@ struct PairKinematics {
   double r_j;    // radius of j (0 for a wall: it has no torque to receive)
   double r_h;    // harmonic-mean radius 2 R_i R_j / (R_i + R_j) (2 R_i for a wall)
   double mu;     // friction coefficient of this pair
+
+  bool is_wall() const { return r_j == 0.0; }
 };
 
 /// Result of one pair evaluation. Torque on i is r_i * arm, on j is r_j * arm.
@@ -123,6 +134,43 @@ struct NoCohesion {
   double force(const PairKinematics&, std::uint8_t&) const { return 0.0; }
 };
 
+// ---- cohesion hooks, with their defaults ---------------------------------------------------
+namespace cohesion_hooks {
+template <class C>
+bool holds_contact(const C& c, const PairKinematics& k, std::uint8_t flags) {
+  if constexpr (requires { c.holds_contact(k, flags); }) {
+    return c.holds_contact(k, flags);
+  } else {
+    return false;
+  }
+}
+template <class C>
+bool allow_tension(const C& c, std::uint8_t flags) {
+  if constexpr (requires { c.allow_tension(flags); }) {
+    return c.allow_tension(flags);
+  } else {
+    return false;
+  }
+}
+template <class C>
+double tangential_cap(const C& c, const PairKinematics& k, std::uint8_t flags, double fn,
+                      double f_attr) {
+  if constexpr (requires { c.tangential_cap(k, flags, fn, f_attr); }) {
+    return c.tangential_cap(k, flags, fn, f_attr);
+  } else {
+    return k.mu * std::max(fn, 0.0);
+  }
+}
+template <class C>
+bool release(const C& c, const PairKinematics& k, std::uint8_t& flags, double fn, bool sliding) {
+  if constexpr (requires { c.release(k, flags, fn, sliding); }) {
+    return c.release(k, flags, fn, sliding);
+  } else {
+    return false;
+  }
+}
+}  // namespace cohesion_hooks
+
 // ---- composition -------------------------------------------------------------------------
 template <class Tangential, class Cohesion = NoCohesion>
 struct PairLaw {
@@ -138,12 +186,18 @@ struct PairLaw {
   /// `flags` and `xi` are the pair's persistent state.
   bool evaluate(const ContactParams& cp, const PairKinematics& k, Vec3& xi, std::uint8_t& flags,
                 PairForce& out) const {
-    const bool touching = k.delta > 0.0;
     double f_attr = 0.0;
     if constexpr (Cohesion::beyond_contact) {
       f_attr = cohesion.force(k, flags);
     }
-    if (!touching) {
+    return evaluate_with(cp, k, xi, flags, f_attr, out);
+  }
+
+ private:
+  bool evaluate_with(const ContactParams& cp, const PairKinematics& k, Vec3& xi,
+                     std::uint8_t& flags, double f_attr, PairForce& out) const {
+    const bool touching = k.delta > 0.0;
+    if (!touching && !cohesion_hooks::holds_contact(cohesion, k, flags)) {
       flags &= static_cast<std::uint8_t>(~(pair_flag::touching | pair_flag::sliding));
       xi = Vec3{};  // PHYSICS §3 step 5: no tangential force out of contact
       if (f_attr == 0.0) return false;
@@ -154,11 +208,18 @@ struct PairLaw {
     const double vn = dot(k.vc, k.n);
     const Vec3 vt = k.vc - vn * k.n;
     const double bn = cp.bn(k.m_eff);
-    const double fn = normal_force(cp, k.delta, vn, bn, (flags & pair_flag::bond) != 0);
+    const double fn =
+        normal_force(cp, k.delta, vn, bn, cohesion_hooks::allow_tension(cohesion, flags));
     bool sliding = false;
-    const double f_crit = k.mu * std::max(fn, 0.0);
+    const double f_crit = cohesion_hooks::tangential_cap(cohesion, k, flags, fn, f_attr);
+    const Vec3 xi_before = xi;
     const Vec3 ft = Tangential::force(cp, xi, k.n, vt, cp.bt_over_bn * bn, f_crit, sliding);
-    flags = static_cast<std::uint8_t>((flags & ~pair_flag::sliding) | pair_flag::touching |
+    if (cohesion_hooks::release(cohesion, k, flags, fn, sliding)) {
+      xi = xi_before;  // the broken state is gone: same step, dry law, same history
+      return evaluate_with(cp, k, xi, flags, f_attr, out);
+    }
+    flags = static_cast<std::uint8_t>((flags & ~(pair_flag::sliding | pair_flag::touching)) |
+                                      (touching ? pair_flag::touching : 0) |
                                       (sliding ? pair_flag::sliding : 0));
     out.force = (f_attr - fn) * k.n + ft;
     out.arm = cross(k.n, ft);

@@ -6,7 +6,10 @@
 /// in slot order, partners sorted), so the result is deterministic.
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
+#include <utility>
 
+#include "contact/cohesion.hpp"
 #include "contact/laws.hpp"
 #include "engine/system.hpp"
 
@@ -131,18 +134,51 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   st.max_overlap = max_overlap;
 }
 
-/// Calls f with the pair law selected by the run-time parameters (one switch per step).
+/// Calls f with the cohesion policy selected by the run-time settings.
 template <class F>
-void dispatch_dry_law(const ContactParams& cp, F&& f) {
-  using HR = HistoryRotation;
-  using CV = CoulombVariant;
-  if (cp.tangential == TangentialModel::no_history) return f(PairLaw<CoulombNoHistory>{});
-  if (cp.rotation == HR::rescale) {
-    if (cp.coulomb == CV::lammps) return f(PairLaw<CundallStrack<HR::rescale, CV::lammps>>{});
-    return f(PairLaw<CundallStrack<HR::rescale, CV::liggghts>>{});
+decltype(auto) dispatch_cohesion(const CohesionSettings& cs, F&& f) {
+  auto bonded = [&](const auto& c) -> decltype(auto) {
+    if (cs.bond.enabled) return f(TensileBond<std::remove_cvref_t<decltype(c)>>{cs.bond, c});
+    return f(c);
+  };
+  switch (cs.capillary.model) {
+    case CapillaryModel::linear:
+      return bonded(CapillaryLinear{cs.capillary});
+    case CapillaryModel::exponential:
+      return bonded(CapillaryExponential{cs.capillary});
+    case CapillaryModel::willett:
+      return bonded(CapillaryWillett{cs.capillary});
+    case CapillaryModel::mikami:
+      return bonded(CapillaryMikami{cs.capillary});
+    case CapillaryModel::none:
+      break;
   }
-  if (cp.coulomb == CV::lammps) return f(PairLaw<CundallStrack<HR::project_only, CV::lammps>>{});
-  return f(PairLaw<CundallStrack<HR::project_only, CV::liggghts>>{});
+  return bonded(NoCohesion{});
+}
+
+/// Calls f with the pair law selected by the run-time parameters: tangential law from the
+/// contact parameters, cohesion from the settings (one switch per step, never per pair).
+template <class F>
+decltype(auto) dispatch_law(const ContactParams& cp, const CohesionSettings& cs, F&& f) {
+  return dispatch_cohesion(cs, [&](const auto& c) -> decltype(auto) {
+    using C = std::remove_cvref_t<decltype(c)>;
+    using HR = HistoryRotation;
+    using CV = CoulombVariant;
+    if (cp.tangential == TangentialModel::no_history) return f(PairLaw<CoulombNoHistory, C>{c});
+    if (cp.rotation == HR::rescale) {
+      if (cp.coulomb == CV::lammps) return f(PairLaw<CundallStrack<HR::rescale, CV::lammps>, C>{c});
+      return f(PairLaw<CundallStrack<HR::rescale, CV::liggghts>, C>{c});
+    }
+    if (cp.coulomb == CV::lammps)
+      return f(PairLaw<CundallStrack<HR::project_only, CV::lammps>, C>{c});
+    return f(PairLaw<CundallStrack<HR::project_only, CV::liggghts>, C>{c});
+  });
+}
+
+/// The dry law (no cohesion) for the contact parameters.
+template <class F>
+decltype(auto) dispatch_dry_law(const ContactParams& cp, F&& f) {
+  return dispatch_law(cp, CohesionSettings{}, std::forward<F>(f));
 }
 
 }  // namespace tiltdem

@@ -14,9 +14,27 @@ double seconds_since(Clock::time_point t0) {
 }
 }  // namespace
 
+double System::law_range() const {
+  return dispatch_law(contact, cohesion, [](const auto& law) { return law.range(); });
+}
+
+void System::sync_interaction_range() {
+  const double r = law_range();
+  if (r != neighbors.range) {
+    neighbors.range = r;
+    neighbors.invalidate();
+  }
+}
+
+void System::refresh_neighbors() {
+  sync_interaction_range();
+  if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
+}
+
 void System::initialize(const Vec3& gravity) {
   gravity_ = gravity;
   contact.dt = dt;
+  neighbors.range = law_range();
   neighbors.invalidate();
   rebuild_neighbors();
   compute_forces();
@@ -30,7 +48,7 @@ void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
 
 void System::compute_forces() {
   const auto t0 = Clock::now();
-  dispatch_dry_law(contact, [&](const auto& law) {
+  dispatch_law(contact, cohesion, [&](const auto& law) {
     accumulate_pair_forces(law, contact, particles, neighbors, walls, stats_);
   });
   times_.forces += seconds_since(t0);
@@ -38,7 +56,7 @@ void System::compute_forces() {
 
 void System::recompute_forces() {
   contact.dt = dt;
-  if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
+  refresh_neighbors();
   compute_forces();
 }
 
@@ -63,6 +81,7 @@ void System::step(const Vec3& gravity_next) {
   }
   times_.integrate += seconds_since(t0);
 
+  sync_interaction_range();
   if (neighbors.needs_rebuild(particles)) {
     ++rebuilds_since_sort_;
     if (sort_interval > 0 && rebuilds_since_sort_ >= static_cast<std::uint64_t>(sort_interval)) {

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "contact/cohesion.hpp"
 #include "contact/contact_params.hpp"
 #include "core/particles.hpp"
 #include "core/vec3.hpp"
@@ -39,6 +40,9 @@ class System {
   std::vector<Wall> walls;
   NeighborList neighbors;
   ContactParams contact;
+  /// Capillary model and bonds (PHYSICS §5, [Oger] §3.2); default: dry. The neighbour range
+  /// follows the law's range automatically (checked at initialize, step and recompute_forces).
+  CohesionSettings cohesion;
   double dt = 0.0;
   double time = 0.0;
   std::uint64_t step_count = 0;
@@ -62,6 +66,9 @@ class System {
   void invalidate_neighbors() { neighbors.invalidate(); }
   /// Recomputes contact forces for the current state without advancing (after edits).
   void recompute_forces();
+  /// Makes the neighbour list current for the present cohesion settings and positions (range,
+  /// rebuild when needed); call before editing pair states by hand (e.g. humidify).
+  void refresh_neighbors();
 
   const ContactStats& contact_stats() const { return stats_; }
   const PhaseTimes& phase_times() const { return times_; }
@@ -71,9 +78,13 @@ class System {
   double kinetic_energy() const;
   /// Largest cohesion range of the active laws (beyond contact).
   double interaction_range() const { return neighbors.range; }
+  /// Range beyond contact of the law the current settings select.
+  double law_range() const;
 
  private:
   void compute_forces();
+  /// Sets neighbors.range from the law; invalidates the list when it changes.
+  void sync_interaction_range();
   void rebuild_neighbors(std::span<const std::uint32_t> old_to_new = {});
   Vec3 gravity_{};
   ContactStats stats_;
