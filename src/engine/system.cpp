@@ -14,9 +14,27 @@ double seconds_since(Clock::time_point t0) {
 }
 }  // namespace
 
+double System::law_range() const {
+  return dispatch_law(contact, cohesion, [](const auto& law) { return law.range(); });
+}
+
+void System::sync_interaction_range() {
+  const double r = law_range();
+  if (r != neighbors.range) {
+    neighbors.range = r;
+    neighbors.invalidate();
+  }
+}
+
+void System::refresh_neighbors() {
+  sync_interaction_range();
+  if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
+}
+
 void System::initialize(const Vec3& gravity) {
   gravity_ = gravity;
   contact.dt = dt;
+  neighbors.range = law_range();
   neighbors.invalidate();
   rebuild_neighbors();
   compute_forces_frozen();
@@ -30,30 +48,30 @@ void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
 
 void System::compute_forces() {
   const auto t0 = Clock::now();
-  dispatch_dry_law(contact, [&](const auto& law) {
+  dispatch_law(contact, cohesion, [&](const auto& law) {
     accumulate_pair_forces(law, contact, particles, neighbors, walls, stats_);
   });
   times_.forces += seconds_since(t0);
 }
 
 void System::compute_forces_frozen() {
-  // Evaluating the laws advances the contact history (xi += v_t dt, re-capping of sliding
-  // contacts); that belongs to a step. Here the forces of the current state are wanted and the
-  // stored state must stay as it is: evaluate with no increment, then restore the pair state.
+  // Evaluating the laws advances the tangential springs (xi += v_t dt, re-capping of sliding
+  // contacts); that belongs to a step. Here the forces of the current state are wanted: evaluate
+  // with no increment and put the springs back. Flags (touching, bridges, bonds) do follow the
+  // current configuration: a bridge stretched past its range by an edit ruptures.
   const std::vector<Vec3> xi = neighbors.xi, wall_xi = neighbors.wall_xi;
-  const std::vector<std::uint8_t> flags = neighbors.flags, wall_flags = neighbors.wall_flags;
   contact.dt = 0.0;
   compute_forces();
   contact.dt = dt;
-  neighbors.xi = xi;
-  neighbors.wall_xi = wall_xi;
-  neighbors.flags = flags;
-  neighbors.wall_flags = wall_flags;
+  for (std::size_t e = 0; e < xi.size(); ++e)
+    if (neighbors.flags[e] & pair_flag::touching) neighbors.xi[e] = xi[e];
+  for (std::size_t e = 0; e < wall_xi.size(); ++e)
+    if (neighbors.wall_flags[e] & pair_flag::touching) neighbors.wall_xi[e] = wall_xi[e];
 }
 
 void System::recompute_forces() {
   contact.dt = dt;
-  if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
+  refresh_neighbors();
   compute_forces_frozen();
 }
 
@@ -78,6 +96,7 @@ void System::step(const Vec3& gravity_next) {
   }
   times_.integrate += seconds_since(t0);
 
+  sync_interaction_range();
   if (neighbors.needs_rebuild(particles)) {
     ++rebuilds_since_sort_;
     if (sort_interval > 0 && rebuilds_since_sort_ >= static_cast<std::uint64_t>(sort_interval)) {

@@ -468,7 +468,7 @@ void Experiment::tilt_loop() {
       }
     }
   }
-  sample();
+  if (rows_.empty() || rows_[rows_.size() - kTimeseriesColumns] < tilt_time_s()) sample();
 }
 
 void Experiment::sample() {
