@@ -160,13 +160,18 @@ double sphere_box_volume(const Vec3& c, double r, const Box3& b) {
     if (!(rho2 > 0.0)) return 0.0;
     return disk_rectangle_area(c.x, c.y, std::sqrt(rho2), b.lo.x, b.hi.x, b.lo.y, b.hi.y);
   };
+  // Near a breakpoint z_b the area behaves like |z - z_b|^{3/2}; the map z = a + (e - a) s(t),
+  // s(t) = t²(3 - 2t), turns that into a smooth t⁴ behaviour that Gauss–Legendre integrates to
+  // near machine precision.
   double v = 0.0;
-  constexpr int kSub = 8;  // uniform sub-intervals per piece (integrand ~ |z - z_b|^{3/2})
   for (int k = 0; k + 1 < nb; ++k) {
     const double a = brk[k], e = brk[k + 1];
     if (!(e > a)) continue;
-    const double w = (e - a) / kSub;
-    for (int s = 0; s < kSub; ++s) v += gauss16(area, a + s * w, a + (s + 1) * w);
+    const double len = e - a;
+    auto mapped = [&](double t) {
+      return area(a + len * t * t * (3.0 - 2.0 * t)) * 6.0 * t * (1.0 - t) * len;
+    };
+    v += gauss16(mapped, 0.0, 0.5) + gauss16(mapped, 0.5, 1.0);
   }
   return std::clamp(v, 0.0, 4.0 / 3.0 * kPi * r * r * r);
 }

@@ -5,7 +5,8 @@
 // Solid fraction: the sampled region is an axis-aligned box; each sphere contributes the volume
 // of its intersection with that box, computed by integrating the exact area of a disk ∩ rectangle
 // over z with Gauss–Legendre quadrature on the pieces between the heights where the slice
-// changes topology (relative error < 1e-9 per sphere; spheres fully inside or outside are exact).
+// changes topology, each piece mapped to remove the endpoint singularity (relative error < 1e-10
+// per sphere, checked against caps and octants; spheres fully inside or outside are exact).
 #include <cstddef>
 #include <vector>
 
