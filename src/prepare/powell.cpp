@@ -170,7 +170,13 @@ Depositor::Depositor(const DepositionParams& p)
   csx_ = lx_ / nx_;
   csy_ = ly_ / ny_;
   csz_ = cs;
-  const std::size_t n = p.n_max;
+  // Reserve for n_max spheres, or for what max_height lets fit (n_max may be a loose bound).
+  std::size_t n = p.n_max;
+  if (std::isfinite(zmax_)) {
+    const double fit =
+        lx_ * ly_ * (zmax_ + 2.0 * rmax_) / (4.0 / 3.0 * std::numbers::pi * rmin_ * rmin_ * rmin_);
+    n = std::min(n, static_cast<std::size_t>(fit) + 16);
+  }
   c_.reserve(n);
   R_.reserve(n);
   sup_.reserve(n);
