@@ -16,6 +16,7 @@
 #include "io/state_io.hpp"
 #include "io/vtk.hpp"
 #include "prepare/packing_stats.hpp"
+#include "prepare/humidify.hpp"
 #include "prepare/powell.hpp"
 #include "prepare/settle.hpp"
 
@@ -42,7 +43,8 @@ System make_system(const Model& model, int sort_interval) {
   s.contact = model.contact;
   s.dt = model.dt;
   s.neighbors.skin = model.skin;
-  s.neighbors.range = 0.0;
+  s.cohesion = CohesionSettings{};  // packings are built dry; humidify_packing() switches
+  s.neighbors.range = s.law_range();
   s.sort_interval = sort_interval;
   return s;
 }
@@ -55,7 +57,11 @@ void packing_metrics(const Model& model, const System& sys, double& phi, double&
   BulkFractionParams bp;
   bp.margin = 3.0 * d_mean;
   bp.column = d_mean;
-  const BulkFraction bf = bulk_solid_fraction(c, p.radius, model.box.lx, model.box.ly, bp);
+  BulkFraction bf = bulk_solid_fraction(c, p.radius, model.box.lx, model.box.ly, bp);
+  if (bf.n_centres_inside == 0) {  // small box: no bulk region 3 D̄ from the walls
+    bp.margin = d_mean;
+    bf = bulk_solid_fraction(c, p.radius, model.box.lx, model.box.ly, bp);
+  }
   phi = bf.phi;
   // Coordination in the same bulk region, counting overlapping pairs (gap <= 0).
   z = coordination(c, p.radius, 0.0, bf.region).mean;
@@ -147,6 +153,35 @@ void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareR
                        r.converged ? "at rest" : "NOT at rest (prepare.max_settle_time reached)",
                        rep.max_speed, rep.max_overlap, r.ek_norm, rep.phi_before, rep.phi_after,
                        rep.coordination));
+}
+
+/// Creates bridges for the pairs in contact (PHYSICS §5.5.6) and/or bonds, then relaxes for
+/// prepare.humidify_relax_time under the gravity of the start angle. No-op for dry runs.
+void humidify_packing(const Config& cfg, const Model& model, System& sys, const LogFn& log,
+                      double alpha_deg) {
+  const bool bonds = model.cohesion.bond.enabled;
+  if (!model.humid() && !bonds) return;
+  sys.cohesion = model.cohesion;  // the packing was built dry
+  sys.invalidate_neighbors();
+  sys.recompute_forces();
+  if (bonds && !model.bonds_at_humidify)
+    say(log, fmt::format("bonds: {} formed between contacting pairs (after settling)",
+                         form_bonds(sys)));
+  if (model.humid()) {
+    humidify(sys, model.humidify_distant);  // contacts already bridged by the law count too
+    say(log, fmt::format("humidify: {} bridges ({} pairs in contact)", sys.contact_stats().bridges,
+                         sys.contact_stats().touching));
+  }
+  if (bonds && model.bonds_at_humidify)
+    say(log, fmt::format("bonds: {} formed between contacting pairs (at humidify)",
+                         form_bonds(sys)));
+  sys.recompute_forces();
+  const auto steps = static_cast<std::uint64_t>(
+      std::ceil(cfg.num("prepare.humidify_relax_time") / model.units.time / model.dt));
+  const Vec3 g = model.gravity(alpha_deg);
+  for (std::uint64_t k = 0; k < steps; ++k) sys.step(g);
+  say(log, fmt::format("humidify: relaxed {} steps; max speed {:.3g} m/s", steps,
+                       max_speed(sys.particles) * model.units.velocity()));
 }
 
 void put_units(const Model& m, StateData& d) {
@@ -348,6 +383,7 @@ void Experiment::run() {
   log(fmt::format("tiltdem {} ({})", TILTDEM_VERSION, TILTDEM_BUILD_FLAGS));
   log(model_.header_line());
   log(model_.describe());
+  log(model_.cohesion_line());
   bool resumed = opt_.resume && try_resume();
   if (!resumed) start_fresh();
   write_file_atomic((dir() / "config.toml").string(), cfg_.to_toml());
@@ -358,6 +394,7 @@ void Experiment::run() {
           write_checkpoint();
           write_file_atomic((dir() / "log.txt").string(), log_.str());
         });
+    humidify_packing(cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
     begin_tilt();
     write_checkpoint();
   }
@@ -380,6 +417,7 @@ void Experiment::start_fresh() {
     log(fmt::format("packing: {} spheres from {}", sys_.particles.size(), opt_.packing_path));
     packing_metrics(model_, sys_, prep_.phi_after, prep_.coordination);
     prep_.n = sys_.particles.size();
+    humidify_packing(cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
     begin_tilt();
     return;
   }
@@ -687,6 +725,9 @@ bool Experiment::try_resume() {
         dir().string(), dir().string()));
   phase_ = static_cast<Phase>(d.attribute<std::int64_t>("/protocol/phase"));
   sys_.walls[wall_x1].top = d.attribute<double>("/protocol/downhill_top");
+  // The law (and so the neighbour range) must be the one of the phase before restoring.
+  sys_.cohesion = phase_ == Phase::settle ? CohesionSettings{} : model_.cohesion;
+  sys_.neighbors.range = sys_.law_range();
   restore_system(d, sys_);
   tilt_steps_ = static_cast<std::uint64_t>(d.attribute<std::int64_t>("/protocol/tilt_steps"));
   alpha_ = d.attribute<double>("/protocol/alpha");
@@ -782,7 +823,13 @@ void Experiment::write_outputs(bool final) {
                  {"L_over_D", model_.box.lx / (2 * model_.r_mean)},
                  {"W_over_D", model_.box.ly / (2 * model_.r_mean)},
                  {"H_over_D", model_.box.height / (2 * model_.r_mean)},
-                 {"dt_over_tc", model_.dt / model_.tc}};
+                 {"dt_over_tc", model_.dt / model_.tc},
+                 {"capillary_model", model_.capillary_model},
+                 {"humidity", model_.humid() ? model_.capillary_inputs.humidity : 0.0},
+                 {"bond_number", model_.bond_number},
+                 {"range_fraction", model_.range_fraction},
+                 {"bridge_work", model_.bridge_work},
+                 {"bonds", model_.cohesion.bond.enabled}};
   j["packing"] = {{"phi_bulk", prep_.phi_after},
                   {"phi_bulk_before_settle", prep_.phi_before},
                   {"coordination", prep_.coordination},

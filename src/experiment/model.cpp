@@ -76,6 +76,74 @@ Model build_model(const Config& cfg) {
   m.box.ly = cfg.num("box.width") * unit_len;
   m.box.height = cfg.num("box.height") * unit_len;
   m.omega_group = m.tilt_rate * deg * std::sqrt(m.d_mean / m.g);
+
+  // Cohesion.
+  const std::string& model_name = cfg.str("capillary.model");
+  m.capillary_model = model_name;
+  CapillaryInputs& in = m.capillary_inputs;
+  in.model = model_name == "linear"        ? CapillaryModel::linear
+             : model_name == "exponential" ? CapillaryModel::exponential
+             : model_name == "willett"     ? CapillaryModel::willett
+             : model_name == "mikami"      ? CapillaryModel::mikami
+                                           : CapillaryModel::none;
+  in.humidity = cfg.num("capillary.humidity");
+  in.surface_tension = cfg.num("capillary.surface_tension");
+  in.contact_angle = cfg.num("capillary.contact_angle") * deg;
+  in.temperature = cfg.num("capillary.temperature");
+  in.molar_volume = cfg.num("capillary.molar_volume");
+  const std::vector<double> alpha = cfg.list("capillary.alpha");
+  for (std::size_t k = 0; k < 3 && k < alpha.size(); ++k) in.alpha[k] = alpha[k];
+  in.norm_length = cfg.num("capillary.norm_length");
+  in.range_convention = cfg.str("capillary.range_convention") == "derjaguin"
+                            ? RangeConvention::derjaguin
+                            : RangeConvention::paper;
+  in.range_scale = cfg.num("capillary.range_scale");
+  in.range_ref_fraction = cfg.num("capillary.range_ref_fraction");
+  in.range_ref_humidity = cfg.num("capillary.range_ref_humidity");
+  in.mean_radius = 0.5 * m.d_mean;
+  in.min_radius = 0.5 * m.d_mean * (1.0 - m.dispersion);
+  in.strength_scale = effective_strength_scale(cfg);
+  in.bridge_volume = cfg.num("capillary.bridge_volume");
+  in.form_on = cfg.str("capillary.form_on") == "distance" ? BridgeFormation::distance
+                                                          : BridgeFormation::contact;
+  in.walls = cfg.flag("capillary.walls");
+  const std::string& cn = cfg.str("capillary.coulomb_normal");
+  in.coulomb_normal = cn == "total"      ? CoulombNormal::total
+                      : cn == "jkr_like" ? CoulombNormal::jkr_like
+                                         : CoulombNormal::contact;
+  m.humidify_distant = cfg.flag("capillary.distant_bridges_at_humidify");
+  if (in.model != CapillaryModel::none) {
+    try {
+      m.cohesion.capillary = make_capillary_params(in, u);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(cfg.problem("capillary.model", e.what(), "", "see docs/humidity.md"));
+    }
+    const double r_mean_red = m.r_mean;
+    const double fm = m.cohesion.capillary.model == CapillaryModel::linear
+                          ? m.cohesion.capillary.fm_per_rh * r_mean_red
+                          : m.cohesion.capillary.f0_per_rh * r_mean_red;
+    const double weight = (m.m_mean / u.mass) * m.g_reduced;
+    m.bond_number = fm / weight;
+    m.range_fraction = m.cohesion.capillary.delta0 / r_mean_red;
+    m.bridge_work = 0.5 * fm * m.cohesion.capillary.delta0 / (weight * 2.0 * r_mean_red);
+    // Resolution of the capillary range by the time step (PHYSICS §5.7).
+    const double r_min = r_mean_red * (1.0 - m.dispersion);
+    const double m_min = std::pow(d_min_red, 3);
+    const double v_typ = std::sqrt(m.g_reduced * 2.0 * r_mean_red);
+    const CapillaryResolution res =
+        check_capillary_resolution(m.cohesion.capillary, m.dt, r_min, m_min, v_typ);
+    if (!res.ok()) {
+      std::string msg;
+      for (const auto& p : res.problems) msg += (msg.empty() ? "" : "; ") + p;
+      throw ConfigError(cfg.problem("capillary.range_ref_fraction",
+                                    "capillary range not resolved by the time step: " + msg, "",
+                                    "increase the range or decrease time.dt_fraction"));
+    }
+  }
+  if (cfg.flag("bonds.enabled")) {
+    m.cohesion.bond = make_bond_params(cfg.num("bonds.strength"), u, cp.kn);
+    m.bonds_at_humidify = cfg.str("bonds.form_at") == "humidify";
+  }
   return m;
 }
 
@@ -85,6 +153,18 @@ std::string Model::header_line() const {
       "W/D={:.3g} H/D={:.3g} sigma_R={:.3g} dt=t_c/{:.3g}",
       kappa, restitution, mu, mu_wall, omega_group, box.lx / (2 * r_mean), box.ly / (2 * r_mean),
       box.height / (2 * r_mean), dispersion, tc / dt);
+}
+
+std::string Model::cohesion_line() const {
+  if (!humid()) return "cohesion: none (dry)";
+  const CapillaryParams& c = cohesion.capillary;
+  return fmt::format(
+      "cohesion: capillary model {}, RH={:.3g}: Bo=f_m/(m g)={:.4g} eps=delta0/R={:.4g} "
+      "w=f_m delta0/(2 m g D)={:.4g}; r_K={:.4g} nm, f_m/f_0={:.4g}, range scale S={:.4g}, "
+      "f_scale={:.3g}{}",
+      capillary_model, capillary_inputs.humidity, bond_number, range_fraction,
+      bridge_work, c.kelvin_radius_si * 1e9, c.fm_ratio, c.range_scale,
+      capillary_inputs.strength_scale, cohesion.bond.enabled ? ", bonds on" : "");
 }
 
 std::string Model::describe() const {
