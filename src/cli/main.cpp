@@ -36,10 +36,10 @@ class ProgressDisplay {
     const int filled = static_cast<int>(p.fraction * width + 0.5);
     std::string bar(static_cast<std::size_t>(std::clamp(filled, 0, width)), '#');
     bar.resize(width, '.');
-    const std::string line =
-        fmt::format("{:>6} [{}] {:5.1f}%  alpha {:6.2f} deg  t {:8.4f} s  ETA {:>6}  {:.3g} "
-                    "particle-steps/s",
-                    p.phase, bar, 100 * p.fraction, p.alpha, p.sim_time, eta, p.throughput);
+    const std::string line = fmt::format(
+        "{:>6} [{}] {:5.1f}%  alpha {:6.2f} deg  t {:8.4f} s  ETA {:>6}  {:.3g} "
+        "particle-steps/s",
+        p.phase, bar, 100 * p.fraction, p.alpha, p.sim_time, eta, p.throughput);
     if (tty_)
       std::fprintf(stderr, "\r%s\033[K", line.c_str());
     else
@@ -75,8 +75,9 @@ Config load_config(const std::string& source, const std::vector<std::string>& se
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"tiltdem: DEM simulation of a slowly tilted box of grains, dry and humid "
-               "(Oger et al., Granular Matter 15:629, 2013)"};
+  CLI::App app{
+      "tiltdem: DEM simulation of a slowly tilted box of grains, dry and humid "
+      "(Oger et al., Granular Matter 15:629, 2013)"};
   app.require_subcommand(0, 1);
   app.set_version_flag("--version", std::string("tiltdem ") + TILTDEM_VERSION);
 
@@ -85,8 +86,9 @@ int main(int argc, char** argv) {
   int threads = 1;
   bool resume = false, overwrite = false;
 
-  auto* run = app.add_subcommand("run", "the whole experiment: deposit, settle, tilt, analyse "
-                                        "(no CONFIG: the embedded `demo` preset)");
+  auto* run = app.add_subcommand("run",
+                                 "the whole experiment: deposit, settle, tilt, analyse "
+                                 "(no CONFIG: the embedded `demo` preset)");
   run->add_option("config", config_path, "configuration file (TOML) or preset name");
   run->add_option("-o,--output", out_dir, "output directory")->default_str("runs/<name>");
   run->add_option("--set", sets, "override a key: section.key=value (repeatable)");
@@ -109,8 +111,9 @@ int main(int argc, char** argv) {
   tilt->add_flag("--overwrite", overwrite, "replace an existing output directory");
 
   auto* cfgcmd = app.add_subcommand("config", "configuration tools");
-  auto* show = cfgcmd->add_subcommand("show", "the fully resolved configuration with units, "
-                                              "defaults and meanings");
+  auto* show = cfgcmd->add_subcommand("show",
+                                      "the fully resolved configuration with units, "
+                                      "defaults and meanings");
   show->add_option("config", config_path, "configuration file or preset (default: demo)");
   show->add_option("--set", sets, "override a key");
   bool show_toml = false;
@@ -158,8 +161,7 @@ int main(int argc, char** argv) {
     }
     if (*prepare) {
       const Config cfg = load_config(config_path, sets);
-      prepare_packing(cfg, packing_path, log_line,
-                      [](const ProgressInfo& p) { g_progress(p); });
+      prepare_packing(cfg, packing_path, log_line, [](const ProgressInfo& p) { g_progress(p); });
       g_progress.finish();
       return 0;
     }
@@ -170,9 +172,7 @@ int main(int argc, char** argv) {
       if (opt.out_dir.empty()) {
         std::string name = cfg.str("run.name");
         if (name.empty())
-          name = config_path.empty()
-                     ? "demo"
-                     : std::filesystem::path(config_path).stem().string();
+          name = config_path.empty() ? "demo" : std::filesystem::path(config_path).stem().string();
         opt.out_dir = "runs/" + name;
       }
       opt.packing_path = *tilt ? packing_path : "";
@@ -181,8 +181,10 @@ int main(int argc, char** argv) {
       opt.threads = threads;
       opt.log = log_line;
       opt.progress = [](const ProgressInfo& p) { g_progress(p); };
-      if (argc == 1) log_line("tiltdem: no command given, running the embedded `demo` preset "
-                              "(see `tiltdem --help`)");
+      if (argc == 1)
+        log_line(
+            "tiltdem: no command given, running the embedded `demo` preset "
+            "(see `tiltdem --help`)");
       run_experiment(cfg, opt);
       g_progress.finish();
       return 0;
@@ -192,22 +194,23 @@ int main(int argc, char** argv) {
       const double total = r.times.total() > 0 ? r.times.total() : r.seconds;
       std::printf("tiltdem: %zu particles, %llu steps, %.4g particle-steps/s\n", r.n,
                   static_cast<unsigned long long>(r.steps), r.particle_steps_per_s);
-      std::printf("  wall %.3f s (setup %.1f s); forces %.1f %%, neighbour %.1f %%, integrate "
-                  "%.1f %%, other %.1f %%\n",
-                  r.seconds, r.prepare_seconds, 100 * r.times.forces / total,
-                  100 * r.times.neighbor / total, 100 * r.times.integrate / total,
-                  100 * r.times.other / total);
-      std::printf("  %.2f contacts per particle, %llu rebuilds, %llu missed contacts, "
-                  "threads %d, model %s\n",
-                  r.contacts_per_particle, static_cast<unsigned long long>(r.rebuilds),
-                  static_cast<unsigned long long>(r.missed_contacts), bopt.threads,
-                  bopt.model.c_str());
+      std::printf(
+          "  wall %.3f s (setup %.1f s); forces %.1f %%, neighbour %.1f %%, integrate "
+          "%.1f %%, other %.1f %%\n",
+          r.seconds, r.prepare_seconds, 100 * r.times.forces / total,
+          100 * r.times.neighbor / total, 100 * r.times.integrate / total,
+          100 * r.times.other / total);
+      std::printf(
+          "  %.2f contacts per particle, %llu rebuilds, %llu missed contacts, "
+          "threads %d, model %s\n",
+          r.contacts_per_particle, static_cast<unsigned long long>(r.rebuilds),
+          static_cast<unsigned long long>(r.missed_contacts), bopt.threads, bopt.model.c_str());
       return 0;
     }
     if (*exp) {
       const StateData d = read_state_file(packing_path, std::nullopt);
-      const Config cfg = Config::from_toml_string(d.attribute<std::string>("/config"),
-                                                  packing_path + ":/config");
+      const Config cfg =
+          Config::from_toml_string(d.attribute<std::string>("/config"), packing_path + ":/config");
       const Model model = build_model(cfg);
       System sys = make_system(model, 0);
       load_packing(packing_path, model, sys);
@@ -228,8 +231,10 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const Interrupted& e) {
     g_progress.finish();
-    std::fprintf(stderr, "tiltdem: interrupted (signal %d); checkpoint written, continue with "
-                         "--resume\n", e.signal);
+    std::fprintf(stderr,
+                 "tiltdem: interrupted (signal %d); checkpoint written, continue with "
+                 "--resume\n",
+                 e.signal);
     return 128 + e.signal;
   } catch (const RunError& e) {
     g_progress.finish();

@@ -12,9 +12,9 @@ struct BenchOptions {
   std::size_t n = 16000;
   std::uint64_t steps = 2000;
   int threads = 1;
-  std::string model = "dry";   // dry | capillary
-  std::string export_dir;      // write packing.data + in.contact for the LAMMPS comparison
-  std::string packing_cache;   // reuse/keep the settled packing here ("" = none)
+  std::string model = "dry";  // dry | capillary
+  std::string export_dir;     // write packing.data + in.contact for the LAMMPS comparison
+  std::string packing_cache;  // reuse/keep the settled packing here ("" = none)
   std::uint64_t seed = 1;
 };
 

@@ -15,8 +15,8 @@
 #include "io/h5file.hpp"
 #include "io/state_io.hpp"
 #include "io/vtk.hpp"
-#include "prepare/packing_stats.hpp"
 #include "prepare/humidify.hpp"
+#include "prepare/packing_stats.hpp"
 #include "prepare/powell.hpp"
 #include "prepare/settle.hpp"
 
@@ -165,16 +165,16 @@ void humidify_packing(const Config& cfg, const Model& model, System& sys, const 
   sys.invalidate_neighbors();
   sys.recompute_forces();
   if (bonds && !model.bonds_at_humidify)
-    say(log, fmt::format("bonds: {} formed between contacting pairs (after settling)",
-                         form_bonds(sys)));
+    say(log,
+        fmt::format("bonds: {} formed between contacting pairs (after settling)", form_bonds(sys)));
   if (model.humid()) {
     humidify(sys, model.humidify_distant);  // contacts already bridged by the law count too
     say(log, fmt::format("humidify: {} bridges ({} pairs in contact)", sys.contact_stats().bridges,
                          sys.contact_stats().touching));
   }
   if (bonds && model.bonds_at_humidify)
-    say(log, fmt::format("bonds: {} formed between contacting pairs (at humidify)",
-                         form_bonds(sys)));
+    say(log,
+        fmt::format("bonds: {} formed between contacting pairs (at humidify)", form_bonds(sys)));
   sys.recompute_forces();
   const auto steps = static_cast<std::uint64_t>(
       std::ceil(cfg.num("prepare.humidify_relax_time") / model.units.time / model.dt));
@@ -342,15 +342,15 @@ class Experiment {
   Phase phase_ = Phase::settle;
   std::uint64_t tilt_steps_ = 0;
   double alpha_ = 0;
-  double t_tilt0_ = 0;        // reduced time at tilt start
-  double rest_until_ = -1;    // reduced time; resting while time < rest_until_
+  double t_tilt0_ = 0;      // reduced time at tilt start
+  double rest_until_ = -1;  // reduced time; resting while time < rest_until_
   double next_sample_t_ = 0, next_sample_a_ = 0;
   double next_snap_t_ = 0, next_snap_a_ = 0;
   std::int64_t snapshots_ = 0;
   std::int64_t n_ejected_ = 0;
   std::int64_t avalanches_seen_ = 0;
   bool was_running_ = false;
-  std::vector<double> rows_;  // time series, kTimeseriesColumns per row
+  std::vector<double> rows_;     // time series, kTimeseriesColumns per row
   std::vector<double> ejected_;  // (t, alpha, id) triples
   std::vector<PvdEntry> pvd_;
   Clock::time_point last_ckpt_ = Clock::now();
@@ -361,15 +361,17 @@ class Experiment {
 void Experiment::setup_directory() {
   const fs::path d = dir();
   if (fs::exists(d) && !fs::is_directory(d))
-    throw ConfigError(fmt::format("output '{}' exists and is not a directory. Fix: choose "
-                                  "another -o DIR.",
-                                  d.string()));
+    throw ConfigError(
+        fmt::format("output '{}' exists and is not a directory. Fix: choose "
+                    "another -o DIR.",
+                    d.string()));
   const bool nonempty = fs::exists(d) && !fs::is_empty(d);
   if (nonempty && !opt_.overwrite && !opt_.resume)
-    throw ConfigError(fmt::format("output directory '{}' already exists and is not empty. Fix: "
-                                  "pass --resume to continue it, --overwrite to replace it, or "
-                                  "choose another -o DIR.",
-                                  d.string()));
+    throw ConfigError(
+        fmt::format("output directory '{}' already exists and is not empty. Fix: "
+                    "pass --resume to continue it, --overwrite to replace it, or "
+                    "choose another -o DIR.",
+                    d.string()));
   if (nonempty && opt_.overwrite) {
     for (const auto& e : fs::directory_iterator(d)) fs::remove_all(e.path());
   }
@@ -389,12 +391,13 @@ void Experiment::run() {
   write_file_atomic((dir() / "config.toml").string(), cfg_.to_toml());
   if (phase_ == Phase::settle) {
     settle_packing(
-        cfg_, model_, sys_, prep_, [&](const std::string& s) { log(s); }, opt_.progress,
-        !resumed, [&] {
+        cfg_, model_, sys_, prep_, [&](const std::string& s) { log(s); }, opt_.progress, !resumed,
+        [&] {
           write_checkpoint();
           write_file_atomic((dir() / "log.txt").string(), log_.str());
         });
-    humidify_packing(cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
+    humidify_packing(
+        cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
     begin_tilt();
     write_checkpoint();
   }
@@ -417,13 +420,14 @@ void Experiment::start_fresh() {
     log(fmt::format("packing: {} spheres from {}", sys_.particles.size(), opt_.packing_path));
     packing_metrics(model_, sys_, prep_.phi_after, prep_.coordination);
     prep_.n = sys_.particles.size();
-    humidify_packing(cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
+    humidify_packing(
+        cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
     begin_tilt();
     return;
   }
   prep_ = deposit(cfg_, model_, sys_);
-  log(fmt::format("deposit: {} spheres in {:.3f} s (Powell), floor areal fraction {:.4f}",
-                  prep_.n, prep_.deposition_seconds, prep_.floor_areal_fraction));
+  log(fmt::format("deposit: {} spheres in {:.3f} s (Powell), floor areal fraction {:.4f}", prep_.n,
+                  prep_.deposition_seconds, prep_.floor_areal_fraction));
   phase_ = Phase::settle;
 }
 
@@ -453,8 +457,8 @@ void Experiment::begin_tilt() {
 }
 
 void Experiment::tilt_loop() {
-  const std::uint64_t total_tilt_steps = static_cast<std::uint64_t>(
-      std::ceil((alpha_end_ - alpha_start_) / (rate_ * model_.dt)));
+  const std::uint64_t total_tilt_steps =
+      static_cast<std::uint64_t>(std::ceil((alpha_end_ - alpha_start_) / (rate_ * model_.dt)));
   auto t_prog = Clock::now();
   const auto t_loop = Clock::now();
   const std::uint64_t steps0 = steps_this_session_;
@@ -578,16 +582,16 @@ void Experiment::sample() {
   const bool running = detector_.running();
   const auto n_av = static_cast<std::int64_t>(detector_.avalanches().size());
   if (running && !was_running_) {
-    log(fmt::format("avalanche {} onset at alpha = {:.2f} deg, theta_m = {:.2f} deg",
-                    n_av + 1, alpha_, detector_.state().current.theta_m));
+    log(fmt::format("avalanche {} onset at alpha = {:.2f} deg, theta_m = {:.2f} deg", n_av + 1,
+                    alpha_, detector_.state().current.theta_m));
     if (snap_events_) snapshot("onset");
   }
   if (n_av > avalanches_seen_) {
     const Avalanche& a = detector_.avalanches().back();
-    log(fmt::format("avalanche {} stopped: theta_m = {:.2f}, theta_r = {:.2f}, delta = {:.2f} "
-                    "deg, {:.3g} s, {} moved, {} ejected",
-                    a.index + 1, a.theta_m, a.theta_r, a.delta_theta, a.duration, a.n_moved,
-                    a.n_ejected));
+    log(fmt::format(
+        "avalanche {} stopped: theta_m = {:.2f}, theta_r = {:.2f}, delta = {:.2f} "
+        "deg, {:.3g} s, {} moved, {} ejected",
+        a.index + 1, a.theta_m, a.theta_r, a.delta_theta, a.duration, a.n_moved, a.n_ejected));
     if (snap_events_) snapshot("stop");
     if (rest_time_ > 0) rest_until_ = sys_.time + rest_time_;
     avalanches_seen_ = n_av;
@@ -602,8 +606,8 @@ void Experiment::snapshot(const std::string& why) {
   const double v1 = cfg_.num("measure.v1");
   VtkPoints pts;
   pts.positions.resize(n);
-  std::vector<double> radius(n), id(n), vel(3 * n), speed(n), vclass(n), omega(3 * n),
-      disp(3 * n), contacts(n, 0.0), bridges(n, 0.0);
+  std::vector<double> radius(n), id(n), vel(3 * n), speed(n), vclass(n), omega(3 * n), disp(3 * n),
+      contacts(n, 0.0), bridges(n, 0.0);
   for (std::size_t i = 0; i < n; ++i) {
     pts.positions[i] = p.pos(i) * u.length;
     radius[i] = p.radius[i] * u.length;
@@ -625,33 +629,23 @@ void Experiment::snapshot(const std::string& why) {
       if (nl.flags[e] & pair_flag::touching) contacts[i] += 1, contacts[nl.partner[e]] += 1;
       if (nl.flags[e] & pair_flag::bridge) bridges[i] += 1, bridges[nl.partner[e]] += 1;
     }
-  pts.fields = {{"radius", 1, std::move(radius)},          {"id", 1, std::move(id)},
-                {"velocity", 3, std::move(vel)},           {"speed", 1, std::move(speed)},
-                {"velocity_class", 1, std::move(vclass)},  {"omega", 3, std::move(omega)},
-                {"displacement", 3, std::move(disp)},      {"contacts", 1, std::move(contacts)},
+  pts.fields = {{"radius", 1, std::move(radius)},         {"id", 1, std::move(id)},
+                {"velocity", 3, std::move(vel)},          {"speed", 1, std::move(speed)},
+                {"velocity_class", 1, std::move(vclass)}, {"omega", 3, std::move(omega)},
+                {"displacement", 3, std::move(disp)},     {"contacts", 1, std::move(contacts)},
                 {"bridges", 1, std::move(bridges)}};
   const std::string name = fmt::format("snap_{:05d}.vtp", snapshots_);
   write_vtp((dir() / "snapshots" / name).string(), pts);
   pvd_.push_back({alpha_, "snapshots/" + name});
   ++snapshots_;
   write_pvd((dir() / "snapshots.pvd").string(), pvd_);
-  if (why != "interval") log(fmt::format("snapshot {} ({}) at alpha = {:.2f} deg", name, why, alpha_));
+  if (why != "interval")
+    log(fmt::format("snapshot {} ({}) at alpha = {:.2f} deg", name, why, alpha_));
 }
 
 void Experiment::check_leaving() {
-  Particles& p = sys_.particles;
-  std::vector<std::uint8_t> out(p.size(), 0);
-  bool any = false;
-  for (std::size_t i = 0; i < p.size(); ++i)
-    if (p.x[i] > model_.box.lx + p.radius[i]) {
-      out[i] = 1;
-      any = true;
-      ejected_.push_back(tilt_time_s());
-      ejected_.push_back(alpha_);
-      ejected_.push_back(static_cast<double>(p.id[i]));
-      ++n_ejected_;
-    }
-  if (any) sys_.remove_particles(out);
+  n_ejected_ += static_cast<std::int64_t>(
+      remove_ejected(sys_, model_.box.lx, tilt_time_s(), alpha_, ejected_));
 }
 
 void Experiment::check_stability() {
@@ -790,14 +784,14 @@ void Experiment::write_outputs(bool final) {
          "theta_end_deg,duration_s,theta_m_deg,theta_r_deg,delta_theta_deg,n_moved,n_ejected,"
          "peak_fast\n";
     for (const Avalanche& a : ev.avalanches)
-      s << "avalanche," << a.index << ',' << a.finished << ',' << a.t_onset << ','
-        << a.alpha_onset << ',' << a.theta_m << ',' << a.t_stop << ',' << a.alpha_stop << ','
-        << a.theta_r << ',' << a.duration << ',' << a.theta_m << ',' << a.theta_r << ','
-        << a.delta_theta << ',' << a.n_moved << ',' << a.n_ejected << ',' << a.peak_fast << '\n';
+      s << "avalanche," << a.index << ',' << a.finished << ',' << a.t_onset << ',' << a.alpha_onset
+        << ',' << a.theta_m << ',' << a.t_stop << ',' << a.alpha_stop << ',' << a.theta_r << ','
+        << a.duration << ',' << a.theta_m << ',' << a.theta_r << ',' << a.delta_theta << ','
+        << a.n_moved << ',' << a.n_ejected << ',' << a.peak_fast << '\n';
     for (const Precursor& p : ev.precursors)
-      s << "precursor," << p.index << ',' << p.finished << ',' << p.t_start << ','
-        << p.alpha_start << ',' << p.theta_s_start << ',' << p.t_end << ',' << p.alpha_end << ','
-        << p.theta_s_end << ',' << (p.t_end - p.t_start) << ",,,,,," << p.peak_count << '\n';
+      s << "precursor," << p.index << ',' << p.finished << ',' << p.t_start << ',' << p.alpha_start
+        << ',' << p.theta_s_start << ',' << p.t_end << ',' << p.alpha_end << ',' << p.theta_s_end
+        << ',' << (p.t_end - p.t_start) << ",,,,,," << p.peak_count << '\n';
     write_file_atomic((dir() / "events.csv").string(), s.str());
   }
   if (leaving_) {
@@ -805,8 +799,8 @@ void Experiment::write_outputs(bool final) {
     s.precision(10);
     s << "t_s,alpha_deg,id\n";
     for (std::size_t k = 0; k + 3 <= ejected_.size(); k += 3)
-      s << ejected_[k] << ',' << ejected_[k + 1] << ',' << static_cast<std::int64_t>(ejected_[k + 2])
-        << '\n';
+      s << ejected_[k] << ',' << ejected_[k + 1] << ','
+        << static_cast<std::int64_t>(ejected_[k + 2]) << '\n';
     write_file_atomic((dir() / "ejected.csv").string(), s.str());
   }
   nlohmann::ordered_json j;
@@ -870,6 +864,23 @@ void Experiment::write_outputs(bool final) {
 }
 
 }  // namespace
+
+std::size_t remove_ejected(System& sys, double lx, double t, double alpha,
+                           std::vector<double>& ejected) {
+  const Particles& p = sys.particles;
+  std::vector<std::uint8_t> out(p.size(), 0);
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (p.x[i] > lx + p.radius[i]) {
+      out[i] = 1;
+      ejected.push_back(t);
+      ejected.push_back(alpha);
+      ejected.push_back(static_cast<double>(p.id[i]));
+      ++n;
+    }
+  if (n > 0) sys.remove_particles(out);
+  return n;
+}
 
 void run_experiment(const Config& cfg, const RunOptions& opt) {
   Experiment e(cfg, opt);

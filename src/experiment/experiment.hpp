@@ -47,8 +47,8 @@ struct PrepareReport {
   double coordination = 0;
   std::uint64_t settle_steps = 0;
   double settle_time_s = 0;
-  double max_speed = 0;     // [m/s]
-  double max_overlap = 0;   // [fraction of D̄]
+  double max_speed = 0;    // [m/s]
+  double max_overlap = 0;  // [fraction of D̄]
   double floor_areal_fraction = 0;
   bool converged = false;
   double deposition_seconds = 0;  // wall clock
@@ -79,6 +79,11 @@ void run_experiment(const Config& cfg, const RunOptions& opt);
 /// `tiltdem prepare`: deposit + settle, write the packing file (HDF5).
 PrepareReport prepare_packing(const Config& cfg, const std::string& path, const LogFn& log,
                               const ProgressFn& progress);
+
+/// Leaving box (PHYSICS §7.2): removes every sphere whose centre is past x = lx + R_i, appending
+/// (t, alpha, id) to `ejected` for each; returns how many were removed.
+std::size_t remove_ejected(System& sys, double lx, double t, double alpha,
+                           std::vector<double>& ejected);
 
 /// Loads a packing file into a System built for `model` (units converted if they differ).
 void load_packing(const std::string& path, const Model& model, System& sys);

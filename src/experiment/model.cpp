@@ -50,8 +50,8 @@ Model build_model(const Config& cfg) {
   cp.rotation = cfg.str("contact.history_rotation") == "project_only"
                     ? HistoryRotation::project_only
                     : HistoryRotation::rescale;
-  cp.coulomb =
-      cfg.str("contact.coulomb_variant") == "liggghts" ? CoulombVariant::liggghts : CoulombVariant::lammps;
+  cp.coulomb = cfg.str("contact.coulomb_variant") == "liggghts" ? CoulombVariant::liggghts
+                                                                : CoulombVariant::lammps;
 
   // Time step from the collision time of the two smallest spheres (PHYSICS §2.3).
   const double d_min_red = (1.0 - m.dispersion) / (1.0 + m.dispersion);
@@ -59,12 +59,12 @@ Model build_model(const Config& cfg) {
   m.tc = cp.collision_time(0.5 * m_min_red);
   const double frac = cfg.num("time.dt_fraction");
   if (frac > 0.1 && !cfg.flag("time.force"))
-    throw ConfigError(cfg.problem(
-        "time.dt_fraction",
-        fmt::format("dt = t_c/{:.3g} is too large for the stiffness (t_c = {:.4g} s)", 1.0 / frac,
-                    m.tc * u.time),
-        "<= 0.1 (the paper uses 0.02)",
-        "set time.dt_fraction <= 0.1, or pass --set time.force=true to run anyway"));
+    throw ConfigError(
+        cfg.problem("time.dt_fraction",
+                    fmt::format("dt = t_c/{:.3g} is too large for the stiffness (t_c = {:.4g} s)",
+                                1.0 / frac, m.tc * u.time),
+                    "<= 0.1 (the paper uses 0.02)",
+                    "set time.dt_fraction <= 0.1, or pass --set time.force=true to run anyway"));
   m.dt = frac * m.tc;
   cp.dt = m.dt;
 
@@ -162,9 +162,9 @@ std::string Model::cohesion_line() const {
       "cohesion: capillary model {}, RH={:.3g}: Bo=f_m/(m g)={:.4g} eps=delta0/R={:.4g} "
       "w=f_m delta0/(2 m g D)={:.4g}; r_K={:.4g} nm, f_m/f_0={:.4g}, range scale S={:.4g}, "
       "f_scale={:.3g}{}",
-      capillary_model, capillary_inputs.humidity, bond_number, range_fraction,
-      bridge_work, c.kelvin_radius_si * 1e9, c.fm_ratio, c.range_scale,
-      capillary_inputs.strength_scale, cohesion.bond.enabled ? ", bonds on" : "");
+      capillary_model, capillary_inputs.humidity, bond_number, range_fraction, bridge_work,
+      c.kelvin_radius_si * 1e9, c.fm_ratio, c.range_scale, capillary_inputs.strength_scale,
+      cohesion.bond.enabled ? ", bonds on" : "");
 }
 
 std::string Model::describe() const {

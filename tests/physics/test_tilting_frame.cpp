@@ -1,0 +1,144 @@
+// PHYSICS §10 T15: the tilting frame. Gravity is rotated in the box frame, g_box(α) =
+// g (sin α, 0, −cos α) with α = Ω t; a free sphere follows the analytic box-frame trajectory and
+// a sphere held on the floor (rotation locked, no sliding) feels exactly −m g_box(α) from it.
+// Also the leaving box (PHYSICS §7.2): a sphere that passes the cut downhill wall is removed and
+// counted exactly once.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "engine/system.hpp"
+#include "experiment/experiment.hpp"
+#include "experiment/model.hpp"
+#include "io/config.hpp"
+
+using namespace tiltdem;
+
+namespace {
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+Model paper_model() {
+  return build_model(Config::from_preset("paper-dry"));
+}
+}  // namespace
+
+TEST(TiltingFrame, gravity_in_the_box_frame_is_g_sin_alpha_0_minus_g_cos_alpha) {
+  const Model m = paper_model();
+  for (double a : {0.0, 10.0, 21.8, 45.0, 90.0}) {
+    const Vec3 g = m.gravity(a);
+    EXPECT_NEAR(g.x, m.g_reduced * std::sin(a * kDeg), 1e-15 * m.g_reduced);
+    EXPECT_EQ(g.y, 0.0);
+    EXPECT_NEAR(g.z, -m.g_reduced * std::cos(a * kDeg), 1e-15 * m.g_reduced);
+    EXPECT_NEAR(norm(g), m.g_reduced, 1e-14 * m.g_reduced);
+  }
+  // The reduced gravity is the SI one in the model's units.
+  EXPECT_NEAR(m.g_reduced * m.units.acceleration(), 9.81, 1e-12);
+}
+
+TEST(TiltingFrame, free_sphere_follows_the_analytic_box_frame_trajectory) {
+  const Model m = paper_model();
+  System s;
+  s.contact = m.contact;
+  s.dt = m.dt;
+  s.particles.add({100, 100, 100}, 0.45, 6.0 / std::numbers::pi);  // far from everything
+  const double omega = 90.0 / 0.5 * kDeg * m.units.time;  // 90 deg in 0.5 s, rad per reduced time
+  s.initialize(m.gravity(0.0));
+  const double g = m.g_reduced;
+  const int steps = static_cast<int>(0.5 / m.units.time / m.dt);
+  double worst = 0.0;
+  for (int k = 1; k <= steps; ++k) {
+    const double t = k * m.dt;
+    s.step(m.gravity(omega * t / kDeg));
+    const double x = 100 + g * (t - std::sin(omega * t) / omega) / omega;
+    const double z = 100 - g * (1 - std::cos(omega * t)) / (omega * omega);
+    worst = std::max(worst, std::hypot(s.particles.x[0] - x, s.particles.z[0] - z));
+  }
+  // Fallen distance at the end ~ g t^2 / 2; velocity Verlet is second order in dt.
+  const double T = steps * m.dt;
+  EXPECT_LT(worst, 1e-6 * 0.5 * g * T * T);
+  EXPECT_GT(0.5 * g * T * T, 100.0);  // the test really moved the sphere (in diameters)
+}
+
+TEST(TiltingFrame, sphere_held_on_the_floor_feels_minus_m_g_box) {
+  Model m = paper_model();
+  System s;
+  s.contact = m.contact;
+  s.contact.mu_wall = 1e6;  // no sliding
+  s.dt = m.dt;
+  Box box;
+  box.lx = box.ly = 20;
+  box.height = 20;
+  s.walls = box.walls();
+  const double r = 0.5;
+  s.particles.add({10, 10, r}, r, 6.0 / std::numbers::pi);
+  s.particles.inv_inertia[0] = 0.0;  // rotation locked
+  s.initialize(m.gravity(0.0));
+  const double mass = s.particles.mass[0];
+  // Settle at alpha = 0, then tilt slowly to 40 degrees.
+  const Vec3 g0 = m.gravity(0.0);
+  for (int k = 0; k < 20000; ++k) s.step(g0);
+  const double rate = 40.0 * m.units.time;  // 40 deg/s in deg per reduced time
+  double alpha = 0.0;
+  double worst = 0.0;
+  while (alpha < 40.0) {
+    alpha += rate * m.dt;
+    s.step(m.gravity(alpha));
+    const Vec3 f{s.particles.fx[0], s.particles.fy[0], s.particles.fz[0]};
+    const Vec3 expect = -mass * m.gravity(alpha);
+    worst = std::max(worst, norm(f - expect) / (mass * m.g_reduced));
+  }
+  EXPECT_LT(worst, 1e-3);  // quasi-static: only the tiny elastic oscillation remains
+  EXPECT_LT(std::abs(s.particles.x[0] - 10.0), 1e-3);  // held in place
+}
+
+TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once) {
+  Model m = paper_model();
+  System s;
+  s.contact = m.contact;
+  s.dt = m.dt;
+  Box box;
+  box.lx = 10;
+  box.ly = 5;
+  box.height = 10;
+  s.walls = box.walls();
+  s.walls[wall_x1].top = 0.2;  // cut below the sphere centres: the downhill wall does not act
+  const double r = 0.5, rho = 6.0 / std::numbers::pi;
+  s.particles.add({8.0, 2.5, r}, r, rho, 7);  // will leave
+  s.particles.add({2.0, 2.5, r}, r, rho, 8);  // stays
+  s.particles.vx[0] = 1e-2;
+  s.initialize(m.gravity(0.0));
+  std::vector<double> ejected;
+  std::size_t removed = 0;
+  const Vec3 g = m.gravity(0.0);
+  for (int k = 0; k < 200000 && removed == 0; ++k) {
+    s.step(g);
+    removed += remove_ejected(s, box.lx, s.time, 0.0, ejected);
+  }
+  ASSERT_EQ(removed, 1u);
+  for (int k = 0; k < 1000; ++k) {
+    s.step(g);
+    removed += remove_ejected(s, box.lx, s.time, 0.0, ejected);
+  }
+  EXPECT_EQ(removed, 1u);  // exactly once
+  ASSERT_EQ(ejected.size(), 3u);
+  EXPECT_EQ(ejected[2], 7.0);
+  ASSERT_EQ(s.particles.size(), 1u);
+  EXPECT_EQ(s.particles.id[0], 8);
+  // With the full-height wall the same sphere bounces back and stays.
+  System t;
+  t.contact = m.contact;
+  t.dt = m.dt;
+  t.walls = box.walls();
+  t.particles.add({8.0, 2.5, r}, r, rho, 7);
+  t.particles.vx[0] = 1e-2;
+  t.initialize(g);
+  std::vector<double> none;
+  std::size_t n2 = 0;
+  for (int k = 0; k < 200000; ++k) {
+    t.step(g);
+    n2 += remove_ejected(t, box.lx, t.time, 0.0, none);
+  }
+  EXPECT_EQ(n2, 0u);
+  EXPECT_LT(t.particles.x[0], box.lx);
+}
