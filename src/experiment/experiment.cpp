@@ -209,6 +209,28 @@ PrepareReport prepare_packing(const Config& cfg, const std::string& path, const 
   d.set_attribute("/prepare/coordination", rep.coordination);
   d.set_attribute("/prepare/settle_steps", static_cast<std::int64_t>(rep.settle_steps));
   d.set_attribute("/prepare/converged", static_cast<std::int64_t>(rep.converged));
+  {
+    // Radial distribution of the bulk, stored so packings can be compared at a glance.
+    const Particles& p = sys.particles;
+    std::vector<Vec3> c(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i) c[i] = p.pos(i);
+    const double dm = 2.0 * model.r_mean;
+    BulkFractionParams bp;
+    bp.margin = dm;
+    const BulkFraction bf = bulk_solid_fraction(c, p.radius, model.box.lx, model.box.ly, bp);
+    const Rdf g = radial_distribution(c, bf.region, 3.0 * dm, 120);
+    std::vector<double> r_d(g.r.size());
+    for (std::size_t k = 0; k < g.r.size(); ++k) r_d[k] = g.r[k] / dm;
+    d.put("/prepare/rdf_r_over_d", r_d);
+    d.put("/prepare/rdf_g", g.g);
+    std::size_t peak = 0;
+    for (std::size_t k = 0; k < g.g.size(); ++k)
+      if (g.g[k] > g.g[peak]) peak = k;
+    if (!g.g.empty())
+      say(log, fmt::format("packing: bulk phi {:.4f}, coordination {:.3f}, g(r) first peak {:.3f} "
+                           "at r = {:.3f} D ({} reference spheres)",
+                           rep.phi_after, rep.coordination, g.g[peak], r_d[peak], g.n_ref));
+  }
   write_state_file(path, d);
   say(log, fmt::format("packing written to {}", path));
   return rep;
