@@ -307,6 +307,7 @@ class Experiment {
     alpha_start_ = cfg.num("tilt.start_angle");
     alpha_end_ = cfg.num("tilt.end_angle");
     rest_time_ = cfg.num("tilt.rest_time") / u.time;
+    hold_steps_ = static_cast<std::uint64_t>(std::ceil(cfg.num("tilt.hold_time") / u.time / model_.dt));
     leaving_ = cfg.str("box.variant") == "leaving";
     interval_t_ = cfg.num("measure.interval_time") / u.time;
     interval_a_ = cfg.num("measure.interval_angle");
@@ -355,6 +356,7 @@ class Experiment {
   std::ostringstream log_;
 
   double rate_ = 0, alpha_start_ = 0, alpha_end_ = 0, rest_time_ = 0;
+  std::uint64_t hold_steps_ = 0;  // steps at the end angle after the tilt (tilt.hold_time)
   bool leaving_ = false;
   double interval_t_ = 0, interval_a_ = 0, snap_a_ = 0, snap_t_ = 0;
   bool snap_events_ = true;
@@ -363,6 +365,7 @@ class Experiment {
   // Protocol state (all in checkpoints).
   Phase phase_ = Phase::settle;
   std::uint64_t tilt_steps_ = 0;
+  std::uint64_t held_steps_ = 0;  // steps at the end angle so far
   double alpha_ = 0;
   double t_tilt0_ = 0;      // reduced time at tilt start
   double rest_until_ = -1;  // reduced time; resting while time < rest_until_
@@ -484,8 +487,10 @@ void Experiment::tilt_loop() {
   auto t_prog = Clock::now();
   const auto t_loop = Clock::now();
   const std::uint64_t steps0 = steps_this_session_;
-  while (tilt_steps_ < total_tilt_steps) {
-    const bool resting = sys_.time < rest_until_;
+  while (tilt_steps_ < total_tilt_steps || held_steps_ < hold_steps_) {
+    const bool holding = tilt_steps_ >= total_tilt_steps;
+    if (holding) ++held_steps_;
+    const bool resting = holding || sys_.time < rest_until_;
     const std::uint64_t next_tilt = tilt_steps_ + (resting ? 0 : 1);
     const double alpha_next = alpha_at(next_tilt);
     sys_.step(model_.gravity(alpha_next));
@@ -519,13 +524,15 @@ void Experiment::tilt_loop() {
         t_prog = Clock::now();
         ProgressInfo pi;
         pi.phase = "tilt";
-        pi.fraction = static_cast<double>(tilt_steps_) / static_cast<double>(total_tilt_steps);
+        pi.fraction = static_cast<double>(tilt_steps_ + held_steps_) /
+                      static_cast<double>(total_tilt_steps + hold_steps_);
         pi.alpha = alpha_;
         pi.sim_time = tilt_time_s();
         const double w = wall_seconds(t_loop);
         const double done = static_cast<double>(steps_this_session_ - steps0);
         pi.throughput = w > 0 ? done * static_cast<double>(sys_.particles.size()) / w : 0;
-        const double left = static_cast<double>(total_tilt_steps - tilt_steps_);
+        const double left =
+            static_cast<double>(total_tilt_steps + hold_steps_ - tilt_steps_ - held_steps_);
         pi.eta_s = done > 0 ? left * w / done : -1;
         pi.n = sys_.particles.size();
         opt_.progress(pi);
@@ -698,6 +705,7 @@ void Experiment::write_checkpoint() {
   d.set_attribute("/config", cfg_.to_toml());
   d.set_attribute("/protocol/phase", static_cast<std::int64_t>(phase_));
   d.set_attribute("/protocol/tilt_steps", static_cast<std::int64_t>(tilt_steps_));
+  d.set_attribute("/protocol/held_steps", static_cast<std::int64_t>(held_steps_));
   d.set_attribute("/protocol/alpha", alpha_);
   d.set_attribute("/protocol/t_tilt0", t_tilt0_);
   d.set_attribute("/protocol/rest_until", rest_until_);
@@ -746,6 +754,7 @@ bool Experiment::try_resume() {
   sys_.neighbors.range = sys_.law_range();
   restore_system(d, sys_);
   tilt_steps_ = static_cast<std::uint64_t>(d.attribute<std::int64_t>("/protocol/tilt_steps"));
+  held_steps_ = static_cast<std::uint64_t>(d.attribute<std::int64_t>("/protocol/held_steps"));
   alpha_ = d.attribute<double>("/protocol/alpha");
   t_tilt0_ = d.attribute<double>("/protocol/t_tilt0");
   rest_until_ = d.attribute<double>("/protocol/rest_until");

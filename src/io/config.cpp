@@ -868,9 +868,7 @@ std::vector<std::string> Config::warnings() const {
   if (!flag("bonds.enabled") && num("bonds.strength") != 0) {
     w.push_back("bonds.strength has no effect with bonds.enabled = false");
   }
-  if (integer("tilt.repeats") == 1 && num("tilt.rest_time") != 0) {
-    w.push_back("tilt.rest_time has no effect with tilt.repeats = 1");
-  }
+
   return w;
 }
 

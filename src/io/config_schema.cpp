@@ -197,9 +197,9 @@ std::vector<KeySpec> build_schema() {
       real("tilt.start_angle", "deg", 0, right_open(0, 90), "tilt angle at the start of tilting"),
       real("tilt.end_angle", "deg", 50, left_open(0, 90), "tilt angle at which tilting stops"),
       real("tilt.rest_time", "s", 0, at_least(0),
-           "rest at the end angle before the next tilt (with tilt.repeats > 1)"),
-      whole("tilt.repeats", "1", 1, closed(1, 1000),
-            "successive tilts start -> end; each after going back to the start angle"),
+           "rest (angle held) after each avalanche stops, before tilting on; 0 = none"),
+      real("tilt.hold_time", "s", 0, at_least(0),
+           "hold the end angle this long after the tilt, so the last avalanche can finish"),
 
       // --- capillary ---------------------------------------------------------------------------
       choice("capillary.model", "none", {"none", "linear", "exponential", "willett", "mikami"},

@@ -161,9 +161,10 @@ TEST(ConfigPresets, presets_hold_the_paper_setups) {
   const Config demo = Config::from_preset("demo");
   EXPECT_GE(demo.integer("grains.count"), 1500);
   EXPECT_LE(demo.integer("grains.count"), 2500);
-  EXPECT_DOUBLE_EQ(demo.num("contact.kappa"), 2e4);
+  EXPECT_DOUBLE_EQ(demo.num("contact.kappa"), 1e4);
   EXPECT_DOUBLE_EQ(demo.num("tilt.rate"), 10);
-  EXPECT_DOUBLE_EQ(demo.num("tilt.end_angle"), 40);
+  EXPECT_DOUBLE_EQ(demo.num("tilt.end_angle"), 34);
+  EXPECT_GT(demo.num("tilt.hold_time"), 0.5);  // the avalanche must be able to stop
   EXPECT_DOUBLE_EQ(demo.num("contact.friction"), 0.4);
 }
 
