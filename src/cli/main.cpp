@@ -10,9 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "cli/plot.hpp"
 #include "core/interrupt.hpp"
 #include "experiment/bench.hpp"
 #include "experiment/experiment.hpp"
+#include "experiment/sweep.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/h5file.hpp"
@@ -108,6 +110,43 @@ int main(int argc, char** argv) {
   tilt->add_flag("--resume", resume, "continue from the last checkpoint");
   tilt->add_flag("--overwrite", overwrite, "replace an existing output directory");
 
+  SweepOptions sopt;
+  auto* sweep = app.add_subcommand(
+      "sweep",
+      "a parameter study: every combination of the --vary values times K seeds, run "
+      "in parallel, resumable, summarised in DIR/summary.csv (docs/studies.md)");
+  sweep->add_option("config", sopt.config, "configuration file or preset")->required();
+  sweep
+      ->add_option("--vary", sopt.vary,
+                   "a varied key and its values, section.key=v1,v2,... (repeatable; the runs "
+                   "are the Cartesian product of the lists)")
+      ->allow_extra_args(false);
+  sweep->add_option("--seeds", sopt.seeds, "seeds per combination: run.seed + 0 .. K-1")
+      ->check(CLI::PositiveNumber)
+      ->default_val(1);
+  sweep->add_option("-j,--jobs", sopt.jobs, "runs at once")
+      ->check(CLI::PositiveNumber)
+      ->default_str("number of cores");
+  sweep->add_option("--threads", sopt.threads, "threads of each run")
+      ->check(CLI::PositiveNumber)
+      ->default_str("1; the number of cores with -j 1");
+  sweep->add_option("-o,--output", sopt.out_dir, "sweep directory")->required();
+  sweep
+      ->add_option("--set", sopt.sets,
+                   "override a key in every run: section.key=value (repeatable)")
+      ->allow_extra_args(false);
+
+  std::string plot_dir, plot_only;
+  bool plot_runs = false, plot_quiet = false;
+  auto* plot = app.add_subcommand("plot",
+                                  "the figures of a run or a sweep as PNG (+ CSV of the "
+                                  "plotted data) under DIR/figures/ (docs/figures.md)");
+  plot->add_option("dir", plot_dir, "run or sweep directory")->required();
+  plot->add_flag("--runs", plot_runs,
+                 "sweep: also plot each finished run into runs/<name>/figures/");
+  plot->add_option("--only", plot_only, "only these figures (file stems, comma-separated)");
+  plot->add_flag("--quiet", plot_quiet, "print only problems");
+
   auto* cfgcmd = app.add_subcommand("config", "configuration tools");
   auto* show = cfgcmd->add_subcommand("show", "the fully resolved configuration with units, "
                                               "defaults and meanings");
@@ -146,6 +185,14 @@ int main(int argc, char** argv) {
   }
   install_interrupt_handlers();
   try {
+    if (*plot) {
+      std::vector<std::string> args = {plot_dir};
+      if (plot_runs) args.push_back("--runs");
+      if (!plot_only.empty()) args.insert(args.end(), {"--only", plot_only});
+      if (plot_quiet) args.push_back("--quiet");
+      return exec_plot(args);
+    }
+    if (*sweep) return run_sweep(sopt);
     if (*presets) {
       for (const auto& name : preset_names())
         std::printf("%-18s %s\n", name.c_str(), preset_description(name).c_str());
