@@ -1,5 +1,7 @@
 #include "core/interrupt.hpp"
 
+#include <signal.h>
+
 #include <atomic>
 #include <csignal>
 
@@ -13,6 +15,14 @@ extern "C" void on_signal(int sig) { g_signal.store(sig); }
 void install_interrupt_handlers() {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  // A parent (`tiltdem sweep`) starts its children with these signals blocked, so that one
+  // arriving before the handlers are in place waits instead of killing the process; it is
+  // delivered to the handler here.
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  sigprocmask(SIG_UNBLOCK, &set, nullptr);
 }
 bool interrupt_requested() { return g_signal.load() != 0; }
 int interrupt_signal() { return g_signal.load(); }

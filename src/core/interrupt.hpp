@@ -3,6 +3,8 @@
 // with 128 + signal number.
 namespace tiltdem {
 
+/// Installs the SIGINT/SIGTERM handlers, then unblocks both signals (a signal that came while
+/// they were blocked is delivered now).
 void install_interrupt_handlers();
 bool interrupt_requested();
 /// The signal that was received (SIGINT or SIGTERM), 0 if none.

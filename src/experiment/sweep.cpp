@@ -558,8 +558,8 @@ std::string command_text(const std::vector<std::string>& argv) {
   return s;
 }
 
-/// Starts argv with stdin from /dev/null and stdout + stderr appended to `log`, and
-/// OMP_NUM_THREADS = threads in its environment.
+/// Starts argv (a tiltdem command) with stdin from /dev/null, stdout + stderr appended to
+/// `log`, OMP_NUM_THREADS = threads in its environment.
 pid_t spawn(const std::vector<std::string>& argv, const fs::path& log, int threads) {
   std::vector<std::string> env_store;
   for (char** e = environ; *e != nullptr; ++e)
@@ -577,8 +577,20 @@ pid_t spawn(const std::vector<std::string>& argv, const fs::path& log, int threa
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
   posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  // SIGINT and SIGTERM blocked until the child has installed its handlers
+  // (install_interrupt_handlers unblocks them): a forwarded interrupt that comes early is held,
+  // not fatal, so that the child still writes its checkpoint.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t mask;
+  sigprocmask(SIG_BLOCK, nullptr, &mask);
+  sigaddset(&mask, SIGINT);
+  sigaddset(&mask, SIGTERM);
+  posix_spawnattr_setsigmask(&attr, &mask);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
   pid_t pid = -1;
-  const int rc = posix_spawn(&pid, args[0], &fa, nullptr, args.data(), envp.data());
+  const int rc = posix_spawn(&pid, args[0], &fa, &attr, args.data(), envp.data());
+  posix_spawnattr_destroy(&attr);
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0)
     throw std::runtime_error(
