@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <spawn.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -653,6 +654,11 @@ class SweepRunner {
       if (ec || exe_.empty()) exe_ = "/proc/self/exe";
     }
   }
+  ~SweepRunner() {
+    if (lock_fd_ >= 0) ::close(lock_fd_);
+  }
+  SweepRunner(const SweepRunner&) = delete;
+  SweepRunner& operator=(const SweepRunner&) = delete;
   int run();
 
  private:
@@ -687,6 +693,7 @@ class SweepRunner {
   Clock::time_point t0_ = Clock::now();
   bool stopping_ = false;
   int signal_ = 0;
+  int lock_fd_ = -1;
 };
 
 void SweepRunner::check_directory() {
@@ -704,6 +711,17 @@ void SweepRunner::check_directory() {
   fs::create_directories(dir_ / "runs");
   fs::create_directories(dir_ / "packings");
   fs::create_directories(dir_ / "logs");
+  // One sweep at a time in a directory: two would start the same runs twice.
+  const fs::path lock = dir_ / ".lock";
+  lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0)
+    throw std::runtime_error(
+        fmt::format("cannot create '{}': {}", lock.string(), std::strerror(errno)));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0)
+    throw ConfigError(
+        fmt::format("another `tiltdem sweep` is running in '{}'. Fix: wait for it "
+                    "to finish (or stop it with Ctrl-C), then rerun.",
+                    dir_.string()));
 }
 
 void SweepRunner::scan() {

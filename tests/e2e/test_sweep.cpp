@@ -220,6 +220,11 @@ TEST(Sweep, InterruptResumeSkipSummaryAndPlots) {
     if (!one_done) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   ASSERT_TRUE(one_done) << "no run finished in 120 s\n" << read_text(log);
+  // A second sweep in the same directory is refused while the first runs.
+  EXPECT_EQ(run(sweep_cmd(dir, 1), w / "second.txt"), 2);
+  EXPECT_NE(read_text(w / "second.txt").find("another `tiltdem sweep` is running"),
+            std::string::npos)
+      << read_text(w / "second.txt");
   ASSERT_EQ(::kill(pid, SIGINT), 0);
   ASSERT_EQ(wait_for(pid), 130) << read_text(log);
 
