@@ -93,6 +93,14 @@ TEST(SweepPlan, TypedValuesAndNoVary) {
   EXPECT_EQ(p.axes[0].values[1], "leaving");
   EXPECT_TRUE(p.axes[1].values[0].is_number_integer());
   EXPECT_EQ(p.runs[0].name, "box.variant-retaining__grains.count-150__seed-1");
+  SweepOptions lists;
+  lists.config = kTiny;
+  lists.vary = {"capillary.alpha=[1,-0.555,0.346],[1, -0.5, 0.3]"};
+  const SweepPlan l = plan_sweep(lists);
+  ASSERT_EQ(l.axes[0].values.size(), 2u);
+  EXPECT_EQ(l.axes[0].values[1].dump(), "[1.0,-0.5,0.3]");
+  EXPECT_EQ(l.axes[0].texts[1], "[1, -0.5, 0.3]");
+  EXPECT_EQ(l.runs[1].name, "capillary.alpha-_1.0_-0.5_0.3___seed-1");
   SweepOptions seeds_only;
   seeds_only.config = kTiny;
   seeds_only.seeds = 3;
