@@ -643,7 +643,7 @@ enum class PackingState { missing, preparing, ready, failed };
 class SweepRunner {
  public:
   SweepRunner(const SweepOptions& opt, SweepPlan plan)
-      : opt_(opt), plan_(std::move(plan)), dir_(opt.out_dir), disp_(opt.err) {
+      : plan_(std::move(plan)), dir_(opt.out_dir), disp_(opt.err) {
     const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
     jobs_ = opt.jobs > 0 ? opt.jobs : static_cast<int>(hw);
     threads_ = opt.threads > 0 ? opt.threads : (jobs_ == 1 ? static_cast<int>(hw) : 1);
@@ -674,10 +674,12 @@ class SweepRunner {
   void finished(const Child& c, int wstatus);
   void fail_run(std::size_t i, const std::string& why, const fs::path& log);
   void write_state();
+  /// write_state() while children run: a failure is reported, not thrown (the children go on
+  /// and the next change writes again).
+  void save();
   void show(bool changed);
   std::string child_outcome(int wstatus) const;
 
-  const SweepOptions& opt_;
   SweepPlan plan_;
   fs::path dir_;
   SweepDisplay disp_;
@@ -803,6 +805,14 @@ void SweepRunner::write_state() {
                     sweep_summary_csv(plan_, dir_.string(), status_));
 }
 
+void SweepRunner::save() {
+  try {
+    write_state();
+  } catch (const std::exception& e) {
+    disp_.log(fmt::format("sweep: cannot write sweep.json / summary.csv: {}", e.what()));
+  }
+}
+
 void SweepRunner::launch_packing(std::size_t p) {
   Child c;
   c.is_packing = true;
@@ -812,7 +822,14 @@ void SweepRunner::launch_packing(std::size_t p) {
   c.log = dir_ / "logs" / ("prepare__" + plan_.packings[p].name + ".txt");
   append_text(c.log, fmt::format("=== tiltdem sweep: {}\n", command_text(c.argv)));
   c.start = Clock::now();
-  c.pid = spawn(c.argv, c.log, threads_);
+  try {
+    c.pid = spawn(c.argv, c.log, threads_);
+  } catch (const std::exception& e) {
+    append_text(c.log, std::string("tiltdem sweep: ") + e.what() + "\n");
+    packing_[p] = PackingState::failed;
+    disp_.log(fmt::format("sweep: packing {} FAILED: {}", plan_.packings[p].name, e.what()));
+    return;
+  }
   packing_[p] = PackingState::preparing;
   children_.push_back(std::move(c));
 }
@@ -841,7 +858,13 @@ void SweepRunner::launch_run(std::size_t i) {
   c.log = dir_ / "logs" / (r.name + ".txt");
   append_text(c.log, fmt::format("=== tiltdem sweep: {}\n", command_text(c.argv)));
   c.start = Clock::now();
-  c.pid = spawn(c.argv, c.log, threads_);
+  try {
+    c.pid = spawn(c.argv, c.log, threads_);
+  } catch (const std::exception& e) {
+    append_text(c.log, std::string("tiltdem sweep: ") + e.what() + "\n");
+    fail_run(i, e.what(), c.log);
+    return;
+  }
   status_[i] = RunStatus::running;
   children_.push_back(std::move(c));
 }
@@ -859,7 +882,7 @@ bool SweepRunner::launch_next() {
     if (packing_[p] == PackingState::failed) {
       fail_run(i, fmt::format("its packing {} could not be prepared", packing_path(p).string()),
                dir_ / "logs" / ("prepare__" + plan_.packings[p].name + ".txt"));
-      write_state();
+      save();
       continue;
     }
   }
@@ -966,10 +989,8 @@ void SweepRunner::show(bool changed) {
     eta = "0s";
   }
   const double el = std::chrono::duration<double>(Clock::now() - t0_).count();
-  std::string line = fmt::format(
-      "sweep: {}/{} done ({} skipped), {} running, {} failed, {} to "
-      "go",
-      done, status_.size(), skipped_, running, failed, pending);
+  std::string line = fmt::format("sweep: {}/{} done ({} skipped), {} running, {} failed, {} to go",
+                                 done, status_.size(), skipped_, running, failed, pending);
   if (preparing) line += fmt::format(", {} packing(s) preparing", preparing);
   line += fmt::format(" | elapsed {} ETA {}", duration_text(el), eta);
   if (stopping_) line += " | stopping";
@@ -981,8 +1002,8 @@ int SweepRunner::run() {
   scan();
   write_state();
   disp_.log(fmt::format(
-      "sweep: {} runs ({} combinations x {} seeds, seeds {}..{}), {} "
-      "packings, {} job(s) x {} thread(s), into {}",
+      "sweep: {} runs ({} combinations x {} seeds, seeds {}..{}), {} packings, {} job(s) x {} "
+      "thread(s), into {}",
       plan_.runs.size(), plan_.combos, plan_.seeds, plan_.base_seed,
       plan_.base_seed + plan_.seeds - 1, plan_.packings.size(), jobs_, threads_, dir_.string()));
   if (skipped_) disp_.log(fmt::format("sweep: {} run(s) already finished, skipped", skipped_));
@@ -1013,7 +1034,7 @@ int SweepRunner::run() {
         const Child c = children_[k];
         children_.erase(children_.begin() + static_cast<std::ptrdiff_t>(k));
         finished(c, r < 0 ? (1 << 8) : ws);
-        write_state();
+        save();
         changed = true;
       } else {
         ++k;
@@ -1021,7 +1042,7 @@ int SweepRunner::run() {
     }
     if (!stopping_)
       while (children_.size() < static_cast<std::size_t>(jobs_) && launch_next()) {
-        write_state();
+        save();
         changed = true;
       }
     if (children_.empty()) break;

@@ -227,3 +227,31 @@ TEST(SweepSummary, StatisticsFromSummaryFiles) {
 
 }  // namespace
 }  // namespace tiltdem
+
+namespace tiltdem {
+namespace {
+
+TEST(SweepRun, AChildThatCannotStartIsAFailureNotACrash) {
+  const fs::path dir = std::filesystem::temp_directory_path() /
+                       ("tiltdem_unit_sweep_spawn_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  SweepOptions o;
+  o.config = kTiny;
+  o.seeds = 2;
+  o.out_dir = dir.string();
+  o.exe = (dir / "no-such-tiltdem").string();
+  std::FILE* err = std::tmpfile();
+  ASSERT_NE(err, nullptr);
+  o.err = err;
+  EXPECT_EQ(run_sweep(o), 1);
+  std::fclose(err);
+  std::ifstream in(dir / "sweep.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["runs"].size(), 2u);
+  for (const auto& r : j["runs"]) EXPECT_EQ(r["status"], "failed") << r.dump();
+  EXPECT_TRUE(fs::is_regular_file(dir / "runs" / "seed-1" / "error.txt"));
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace tiltdem
