@@ -338,8 +338,10 @@ void Experiment::setup_directory() {
   if (nonempty && opt_.overwrite) {
     for (const auto& e : fs::directory_iterator(d)) fs::remove_all(e.path());
   }
-  fs::create_directories(d / "checkpoints");
-  fs::create_directories(d / "snapshots");
+  // Only the directory itself: checkpoints/ and snapshots/ are made when first written, so a run
+  // refused at setup (a box too small for N, a bad packing) leaves an empty directory that the
+  // corrected command may use without --overwrite.
+  fs::create_directories(d);
 }
 
 void Experiment::run() {
@@ -593,6 +595,7 @@ void Experiment::snapshot(const std::string& why) {
                 {"displacement", 3, std::move(disp)},      {"contacts", 1, std::move(contacts)},
                 {"bridges", 1, std::move(bridges)}};
   const std::string name = fmt::format("snap_{:05d}.vtp", snapshots_);
+  fs::create_directories(dir() / "snapshots");
   write_vtp((dir() / "snapshots" / name).string(), pts);
   pvd_.push_back({alpha_, "snapshots/" + name});
   ++snapshots_;
@@ -669,6 +672,7 @@ void Experiment::write_checkpoint() {
                             prep_.settle_time_s, prep_.max_speed, prep_.max_overlap,
                             prep_.floor_areal_fraction, prep_.converged ? 1.0 : 0.0,
                             prep_.deposition_seconds});
+  fs::create_directories(checkpoint_path().parent_path());
   write_state_file(checkpoint_path(), d);
   last_ckpt_ = Clock::now();
 }
