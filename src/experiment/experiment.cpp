@@ -107,6 +107,27 @@ SettleCriteria settle_criteria(const Config& cfg, const Model& m, std::size_t n)
   return c;
 }
 
+/// A settle that blows up (dt too large for the stiffness) stops here with a diagnosis instead of
+/// running on with non-finite positions into the packing metrics (SPEC §8). Called at every
+/// rest check of the settle loop.
+void check_settle_stability(const Model& model, const System& sys) {
+  const Particles& p = sys.particles;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (!std::isfinite(p.x[i] + p.y[i] + p.z[i] + p.vx[i] + p.vy[i] + p.vz[i]))
+      throw RunError(fmt::format(
+          "unstable run while settling: particle id {} has a non-finite position or velocity at "
+          "step {} (t = {:.6g} s). Fix: reduce time.dt_fraction or check the stiffness "
+          "(contact.kappa)",
+          p.id[i], sys.step_count, sys.time * model.units.time));
+  const double d = model.d_mean / model.units.length;
+  const double ov = sys.contact_stats().max_overlap;
+  if (ov > 0.05 * d)
+    throw RunError(fmt::format(
+        "unstable run while settling: overlap {:.3g} D exceeds 5 % of D at step {} (t = {:.6g} "
+        "s). Fix: stiffer grains (contact.kappa) or a smaller time.dt_fraction",
+        ov / d, sys.step_count, sys.time * model.units.time));
+}
+
 /// Settles `sys` (fresh: right after deposition; else resumed from a checkpoint). On an
 /// interrupt calls on_interrupt() (which writes a checkpoint) and throws Interrupted.
 void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareReport& rep,
@@ -119,7 +140,11 @@ void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareR
   const SettleCriteria c = settle_criteria(cfg, model, sys.particles.size());
   const auto t0 = Clock::now();
   const SettleReport r = settle(
-      sys, model.gravity(0.0), c, [] { return interrupt_requested(); },
+      sys, model.gravity(0.0), c,
+      [&] {
+        check_settle_stability(model, sys);
+        return interrupt_requested();
+      },
       [&](const SettleReport& s) {
         if (!progress) return;
         ProgressInfo pi;
