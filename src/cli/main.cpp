@@ -64,9 +64,11 @@ void log_line(const std::string& s) {
   std::fprintf(stderr, "%s\n", s.c_str());
 }
 
-Config load_config(const std::string& source, const std::vector<std::string>& sets) {
+Config load_config(const std::string& source, const std::vector<std::string>& sets,
+                   bool force = false) {
   Config cfg = source.empty() ? Config::from_preset("demo") : Config::load(source);
   for (const auto& s : sets) cfg.apply_override(s);
+  if (force) cfg.apply_override("time.force=true");  // --force (SPEC §8)
   cfg.validate();
   for (const auto& w : cfg.warnings()) log_line("warning: " + w);
   return cfg;
@@ -83,7 +85,8 @@ int main(int argc, char** argv) {
   std::string config_path, out_dir, packing_path;
   std::vector<std::string> sets;
   int threads = 1;
-  bool resume = false, overwrite = false;
+  bool resume = false, overwrite = false, force = false;
+  const char* force_help = "run with time.dt_fraction > 0.1 (same as --set time.force=true)";
 
   auto* run = app.add_subcommand("run", "the whole experiment: deposit, settle, tilt, analyse "
                                         "(no CONFIG: the embedded `demo` preset)");
@@ -93,11 +96,13 @@ int main(int argc, char** argv) {
   run->add_option("--threads", threads, "threads")->check(CLI::PositiveNumber);
   run->add_flag("--resume", resume, "continue from the last checkpoint in the output directory");
   run->add_flag("--overwrite", overwrite, "replace an existing output directory");
+  run->add_flag("--force", force, force_help);
 
   auto* prepare = app.add_subcommand("prepare", "deposit and settle a packing, write it to a file");
   prepare->add_option("config", config_path, "configuration file or preset")->required();
   prepare->add_option("-o,--output", packing_path, "packing file (HDF5)")->required();
   prepare->add_option("--set", sets, "override a key: section.key=value (repeatable)");
+  prepare->add_flag("--force", force, force_help);
 
   auto* tilt = app.add_subcommand("tilt", "tilt an existing packing");
   tilt->add_option("config", config_path, "configuration file or preset")->required();
@@ -107,12 +112,14 @@ int main(int argc, char** argv) {
   tilt->add_option("--threads", threads, "threads")->check(CLI::PositiveNumber);
   tilt->add_flag("--resume", resume, "continue from the last checkpoint");
   tilt->add_flag("--overwrite", overwrite, "replace an existing output directory");
+  tilt->add_flag("--force", force, force_help);
 
   auto* cfgcmd = app.add_subcommand("config", "configuration tools");
   auto* show = cfgcmd->add_subcommand("show", "the fully resolved configuration with units, "
                                               "defaults and meanings");
   show->add_option("config", config_path, "configuration file or preset (default: demo)");
   show->add_option("--set", sets, "override a key");
+  show->add_flag("--force", force, force_help);
   bool show_toml = false;
   show->add_flag("--toml", show_toml, "print as TOML instead of a table");
   cfgcmd->require_subcommand(1);
@@ -152,19 +159,19 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*show) {
-      const Config cfg = load_config(config_path, sets);
+      const Config cfg = load_config(config_path, sets, force);
       std::fputs((show_toml ? cfg.to_toml() : cfg.describe()).c_str(), stdout);
       return 0;
     }
     if (*prepare) {
-      const Config cfg = load_config(config_path, sets);
+      const Config cfg = load_config(config_path, sets, force);
       prepare_packing(cfg, packing_path, log_line,
                       [](const ProgressInfo& p) { g_progress(p); });
       g_progress.finish();
       return 0;
     }
     if (*run || *tilt || argc == 1) {
-      const Config cfg = load_config(config_path, sets);
+      const Config cfg = load_config(config_path, sets, force);
       RunOptions opt;
       opt.out_dir = out_dir;
       if (opt.out_dir.empty()) {
