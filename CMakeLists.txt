@@ -91,6 +91,18 @@ foreach(src ${TILTDEM_TEST_SOURCES})
   add_dependencies(${target} tiltdem)
   gtest_discover_tests(${target} TEST_PREFIX "${tier}." PROPERTIES LABELS ${tier}
                        DISCOVERY_TIMEOUT 60)
+  # Files named *_nosan.cpp hold tests too slow for the sanitizer stage of scripts/test.sh
+  # (ctest -LE nosan): their tests get the labels "<tier>;nosan". (A list does not survive
+  # gtest_discover_tests' PROPERTIES, so the labels are set by a ctest include file that runs
+  # after the discovered tests are defined; ${target}_TESTS is the list they define.)
+  if(name MATCHES "_nosan$")
+    set(label_file ${PROJECT_BINARY_DIR}/${target}_labels.cmake)
+    file(WRITE ${label_file}
+         "if(DEFINED ${target}_TESTS)\n"
+         "  set_tests_properties(\${${target}_TESTS} PROPERTIES LABELS \"${tier};nosan\")\n"
+         "endif()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${label_file})
+  endif()
 endforeach()
 
 if(benchmark_FOUND)
