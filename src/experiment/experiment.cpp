@@ -4,6 +4,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -107,6 +109,17 @@ SettleCriteria settle_criteria(const Config& cfg, const Model& m, std::size_t n)
   return c;
 }
 
+/// Test hook (tests/e2e/test_resume_nosan.cpp): with TILTDEM_TEST_INTERRUPT_AT_STEP=N in the
+/// environment, the first interrupt poll (settle rest check or tilt loop) at or after engine step
+/// N acts as if SIGINT had arrived, so that tests can interrupt at an exact point of the run.
+void test_interrupt_hook(std::uint64_t step) {
+  static const long long at = [] {
+    const char* v = std::getenv("TILTDEM_TEST_INTERRUPT_AT_STEP");
+    return v ? std::atoll(v) : -1LL;
+  }();
+  if (at >= 0 && step >= static_cast<std::uint64_t>(at)) request_interrupt(SIGINT);
+}
+
 /// A settle that blows up (dt too large for the stiffness) stops here with a diagnosis instead of
 /// running on with non-finite positions into the packing metrics (SPEC §8). Called at every
 /// rest check of the settle loop.
@@ -143,6 +156,7 @@ void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareR
       sys, model.gravity(0.0), c,
       [&] {
         check_settle_stability(model, sys);
+        test_interrupt_hook(sys.step_count);  // test hook, see its definition
         return interrupt_requested();
       },
       [&](const SettleReport& s) {
@@ -468,6 +482,7 @@ void Experiment::tilt_loop() {
         while (next_snap_t_ <= sys_.time) next_snap_t_ += snap_t_;
     }
     if (sys_.step_count % 256 == 0) {
+      test_interrupt_hook(sys_.step_count);  // test hook, see its definition
       if (interrupt_requested()) {
         write_checkpoint();
         write_outputs(false);
