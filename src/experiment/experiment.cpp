@@ -717,6 +717,19 @@ void Experiment::write_checkpoint() {
   last_ckpt_ = Clock::now();
 }
 
+namespace {
+/// A resolved configuration without its full-line comments: the "# sources:" line names the file
+/// the values came from, which may be spelt differently (a relative path, DIR/config.toml) for
+/// the same values, so resuming compares the values only.
+std::string config_values(const std::string& toml) {
+  std::istringstream in(toml);
+  std::string line, out;
+  while (std::getline(in, line))
+    if (line.empty() || line[0] != '#') out += line + '\n';
+  return out;
+}
+}  // namespace
+
 bool Experiment::try_resume() {
   const fs::path cp = checkpoint_path();
   if (!fs::exists(cp)) {
@@ -724,11 +737,18 @@ bool Experiment::try_resume() {
     return false;
   }
   const StateData d = read_state_file(cp, StateKind::checkpoint);
-  if (d.attribute<std::string>("/config") != cfg_.to_toml())
+  if (config_values(d.attribute<std::string>("/config")) != config_values(cfg_.to_toml()))
     throw ConfigError(fmt::format(
         "cannot resume '{}': its configuration differs from this one. Fix: resume with the "
         "same configuration and --set options (see {}/config.toml), or use --overwrite.",
         dir().string(), dir().string()));
+  // Keep the log of the interrupted session(s): log.txt is rewritten from log_ when this one ends.
+  if (std::ifstream old(dir() / "log.txt"); old) {
+    std::ostringstream prev;
+    prev << old.rdbuf();
+    log_.str(prev.str() + log_.str());
+    log_.seekp(0, std::ios_base::end);
+  }
   phase_ = static_cast<Phase>(d.attribute<std::int64_t>("/protocol/phase"));
   sys_.walls[wall_x1].top = d.attribute<double>("/protocol/downhill_top");
   restore_system(d, sys_);
