@@ -127,6 +127,9 @@ void restore_system(const StateData& in, System& sys) {
   const auto walls = load_pairs(in, "/walls", n, sys.walls.size());
   const auto& st = in.get<std::uint64_t>("/engine/neighbor_stats");
   if (st.size() == 3) sys.neighbors.stats = {st[0], st[1], st[2]};
+  // The list was built with the cohesion law's range (sys.cohesion is set by the caller): rebuild
+  // it with the same one, or the first step would see the range change and rebuild again.
+  sys.neighbors.range = sys.law_range();
   sys.neighbors.restore(p, sys.walls, bx, by, bz, pairs, walls);
   const auto& g = in.get<double>("/engine/gravity");
   if (g.size() != 3)
