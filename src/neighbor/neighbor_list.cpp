@@ -50,7 +50,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
         if (a == removed_slot || b == removed_slot) continue;
         if (a > b) {  // the pair is seen from the other side: n and v_t flip, so does xi
           std::swap(a, b);
-          s = -s;
+          s = Vec3{} - s;  // = -s, but a zero state stays +0 (what a checkpoint restores)
         }
       }
       old.push_back({pair_key(a, b), s, flags[e]});
