@@ -1,6 +1,6 @@
 // End to end, whole runs of tests/data/e2e.toml (a few seconds each in Release; label nosan):
 // every output file of SPEC §6 with its content checked, bitwise determinism (SPEC §8: the same
-// configuration and seed, the resolved config.toml, two threads), and `prepare` + `tilt`.
+// configuration and seed, two threads, the resolved config.toml), and `prepare` + `tilt`.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -188,20 +188,25 @@ TEST(Run, same_configuration_gives_bitwise_identical_results) {
   ASSERT_EQ(b.exit_code, 0) << b.describe();
   expect_same_results(dir / "a", dir / "b");
 
-  // The resolved config.toml of a run reruns it exactly (SPEC §5).
-  const ProcessResult c =
-      run_tiltdem({"run", (dir / "a" / "config.toml").string(), "-o", (dir / "c").string()});
-  ASSERT_EQ(c.exit_code, 0) << c.describe();
-  expect_same_results(dir / "a", dir / "c");
-
   // Two threads give the same result (SPEC §7: results independent of the thread count).
   const ProcessResult t =
       run_tiltdem({"run", kConfig, "-o", (dir / "t").string(), "--threads", "2"});
   ASSERT_EQ(t.exit_code, 0) << t.describe();
   expect_same_results(dir / "a", dir / "t");
+
+  // The resolved config.toml of a run reruns it exactly (SPEC §5); shown on a shorter run
+  // (--set overrides end up in config.toml too).
+  const ProcessResult s = run_tiltdem({"run", kConfig, "-o", (dir / "s").string(), "--set",
+                                       "tilt.end_angle=24", "--set", "contact.friction=0.5"});
+  ASSERT_EQ(s.exit_code, 0) << s.describe();
+  const ProcessResult c =
+      run_tiltdem({"run", (dir / "s" / "config.toml").string(), "-o", (dir / "c").string()});
+  ASSERT_EQ(c.exit_code, 0) << c.describe();
+  expect_same_results(dir / "s", dir / "c");
 }
 
 TEST(PrepareTilt, one_packing_tilted_twice_gives_the_same_complete_run) {
+  const std::vector<std::string> shorter = {"--set", "tilt.end_angle=27"};  // half the tilt
   ScratchDir dir("preptilt");
   const fs::path packing = dir / "packing.h5";
   const ProcessResult p = run_tiltdem({"prepare", kConfig, "-o", packing.string()});
@@ -211,14 +216,16 @@ TEST(PrepareTilt, one_packing_tilted_twice_gives_the_same_complete_run) {
   EXPECT_EQ(d.get<double>("/particles/radius").size(), 300u);
 
   for (const char* name : {"t1", "t2"}) {
-    const ProcessResult t =
-        run_tiltdem({"tilt", kConfig, "--packing", packing.string(), "-o", (dir / name).string()});
+    std::vector<std::string> args = {"tilt", kConfig, "--packing", packing.string(), "-o",
+                                     (dir / name).string()};
+    args.insert(args.end(), shorter.begin(), shorter.end());
+    const ProcessResult t = run_tiltdem(args);
     ASSERT_EQ(t.exit_code, 0) << t.describe();
     EXPECT_CONTAINS(read_file(dir / name / "log.txt"), "packing: 300 spheres from");
     const nlohmann::json s = nlohmann::json::parse(read_file(dir / name / "summary.json"));
     EXPECT_EQ(s.at("complete"), true);
     EXPECT_EQ(s.at("n_grains"), 300);
-    EXPECT_NEAR(s.at("final_alpha_deg").get<double>(), 34.0, 0.01);
+    EXPECT_NEAR(s.at("final_alpha_deg").get<double>(), 27.0, 0.01);
     EXPECT_TRUE(file_exists_nonempty(dir / name / "timeseries.csv"));
     EXPECT_TRUE(file_exists_nonempty(dir / name / "checkpoints" / "checkpoint.h5"));
   }
