@@ -54,9 +54,15 @@ fs::path make_packing(const ScratchDir& dir, const std::string& name = "packing.
 // ---- help and usage ---------------------------------------------------------------------------
 
 TEST(Help, every_subcommand_prints_its_usage_and_exits_0) {
-  for (const std::vector<std::string>& cmd :
-       {std::vector<std::string>{}, {"run"}, {"prepare"}, {"tilt"}, {"config"}, {"config", "show"},
-        {"presets"}, {"bench"}, {"export"}}) {
+  for (const std::vector<std::string>& cmd : {std::vector<std::string>{},
+                                              {"run"},
+                                              {"prepare"},
+                                              {"tilt"},
+                                              {"config"},
+                                              {"config", "show"},
+                                              {"presets"},
+                                              {"bench"},
+                                              {"export"}}) {
     std::vector<std::string> args = cmd;
     args.push_back("--help");
     const ProcessResult r = run_tiltdem(args);
@@ -108,12 +114,12 @@ TEST(Usage, unknown_option_exits_2) {
 
 TEST(Usage, missing_required_argument_or_bad_option_value_exits_2) {
   for (const std::vector<std::string>& args :
-       {std::vector<std::string>{"prepare", kConfig},                 // no -o
-        {"tilt", kConfig},                                            // no --packing
-        {"export", "x.h5", "-o", "x.data"},                           // no --lammps
-        {"config"},                                                   // no subcommand
-        {"run", kConfig, "--threads", "0"},                           // not positive
-        {"bench", "--model", "wet"}}) {                               // not a model
+       {std::vector<std::string>{"prepare", kConfig},  // no -o
+        {"tilt", kConfig},                             // no --packing
+        {"export", "x.h5", "-o", "x.data"},            // no --lammps
+        {"config"},                                    // no subcommand
+        {"run", kConfig, "--threads", "0"},            // not positive
+        {"bench", "--model", "wet"}}) {                // not a model
     const ProcessResult r = run_tiltdem(args);
     std::string line;
     for (const auto& a : args) line += " " + a;
@@ -227,16 +233,17 @@ TEST(BadConfig, box_too_small_for_the_grains_is_refused_and_leaves_no_output_beh
 TEST(BadConfig, time_step_above_a_tenth_of_the_collision_time_needs_force) {
   ScratchDir dir("badcfg");
   expect_set_refused("time.dt_fraction=0.2", "time.dt_fraction", {"0.2", "time.force"});
-  const ProcessResult prep = run_tiltdem({"prepare", kConfig, "-o", (dir / "p.h5").string(),
-                                          "--set", "time.dt_fraction=0.2"});
+  const ProcessResult prep = run_tiltdem(
+      {"prepare", kConfig, "-o", (dir / "p.h5").string(), "--set", "time.dt_fraction=0.2"});
   EXPECT_EQ(prep.exit_code, 2) << prep.describe();
   EXPECT_FALSE(fs::exists(dir / "p.h5"));
   // Accepted with the override and with the --force flag the message offers.
   for (const std::vector<std::string>& force :
        {std::vector<std::string>{"--set", "time.force=true"}, {"--force"}}) {
-    std::vector<std::string> args = {"prepare", kConfig, "-o", (dir / "p.h5").string(),
-                                     "--set", "time.dt_fraction=0.2", "--set",
-                                     "prepare.max_settle_time=0.002"};
+    std::vector<std::string> args = {"prepare", kConfig,
+                                     "-o",      (dir / "p.h5").string(),
+                                     "--set",   "time.dt_fraction=0.2",
+                                     "--set",   "prepare.max_settle_time=0.002"};
     args.insert(args.end(), force.begin(), force.end());
     const ProcessResult r = run_tiltdem(args);
     EXPECT_EQ(r.exit_code, 0) << force.back() << ": " << r.describe();
@@ -288,12 +295,13 @@ TEST(ConfigShow, lists_every_key_with_its_unit_and_origin) {
 
 TEST(ConfigShow, toml_output_reads_back_to_the_same_configuration) {
   ScratchDir dir("show");
-  const ProcessResult a = run_tiltdem({"config", "show", "--toml", kConfig, "--set",
-                                       "contact.friction=0.3"});
+  const ProcessResult a =
+      run_tiltdem({"config", "show", "--toml", kConfig, "--set", "contact.friction=0.3"});
   ASSERT_EQ(a.exit_code, 0) << a.describe();
   for (const KeySpec& k : config_schema()) EXPECT_CONTAINS(a.out, std::string(k.leaf()) + " =");
   write_file(dir / "resolved.toml", a.out);
-  const ProcessResult b = run_tiltdem({"config", "show", "--toml", (dir / "resolved.toml").string()});
+  const ProcessResult b =
+      run_tiltdem({"config", "show", "--toml", (dir / "resolved.toml").string()});
   ASSERT_EQ(b.exit_code, 0) << b.describe();
   // Equal but for the "# sources:" comment (which names where the values came from).
   const auto without_sources = [](const std::string& text) {
@@ -313,8 +321,8 @@ TEST(Presets, lists_the_five_presets_and_each_one_is_valid) {
   int lines = 0;
   for (char c : r.out) lines += c == '\n';
   EXPECT_EQ(lines, 5) << r.out;
-  for (const std::string name : {"demo", "paper-dry", "paper-humid", "paper-leaving",
-                                 "paper-equivalent"}) {
+  for (const std::string name :
+       {"demo", "paper-dry", "paper-humid", "paper-leaving", "paper-equivalent"}) {
     EXPECT_CONTAINS(r.out, name + " ");
     const ProcessResult show = run_tiltdem({"config", "show", name});
     EXPECT_EQ(show.exit_code, 0) << name << ": " << show.describe();
@@ -379,7 +387,8 @@ void expect_packing_refused(const ScratchDir& dir, const fs::path& packing,
   EXPECT_FALSE(fs::exists(out / "summary.json"));
 
   const fs::path data = dir / (packing.filename().string() + ".data");
-  const ProcessResult e = run_tiltdem({"export", "--lammps", packing.string(), "-o", data.string()});
+  const ProcessResult e =
+      run_tiltdem({"export", "--lammps", packing.string(), "-o", data.string()});
   EXPECT_EQ(e.exit_code, 2) << e.describe();
   EXPECT_CONTAINS(e.err, packing.string());
   EXPECT_FALSE(fs::exists(data));
@@ -417,8 +426,8 @@ TEST(PackingFile, checkpoint_is_not_a_packing_and_the_box_must_fit) {
   ASSERT_EQ(r.exit_code, 0) << r.describe();
   const fs::path ckpt = out / "checkpoints" / "checkpoint.h5";
   ASSERT_TRUE(file_exists_nonempty(ckpt));
-  const ProcessResult t = run_tiltdem(
-      quick({"tilt", kConfig, "--packing", ckpt.string(), "-o", (dir / "t").string()}));
+  const ProcessResult t =
+      run_tiltdem(quick({"tilt", kConfig, "--packing", ckpt.string(), "-o", (dir / "t").string()}));
   EXPECT_EQ(t.exit_code, 2) << t.describe();
   EXPECT_CONTAINS(t.err, ckpt.string());
   EXPECT_CONTAINS(t.err, "checkpoint");
@@ -443,7 +452,8 @@ TEST(Export, lammps_data_file_holds_every_sphere_and_the_input_lines) {
   ScratchDir dir("export");
   const fs::path packing = make_packing(dir);
   const fs::path data = dir / "packing.data";
-  const ProcessResult r = run_tiltdem({"export", "--lammps", packing.string(), "-o", data.string()});
+  const ProcessResult r =
+      run_tiltdem({"export", "--lammps", packing.string(), "-o", data.string()});
   ASSERT_EQ(r.exit_code, 0) << r.describe();
   const std::string text = read_file(data);
   EXPECT_CONTAINS(text, "300 atoms");
@@ -476,8 +486,8 @@ TEST(Export, lammps_data_file_holds_every_sphere_and_the_input_lines) {
 TEST(Unstable, run_that_blows_up_stops_with_a_diagnosis_and_exit_1) {
   ScratchDir dir("unstable");
   // dt = 0.9 t_c: the settle blows up within the first rest check.
-  const ProcessResult s = run_tiltdem({"run", kConfig, "-o", (dir / "settle").string(),
-                                       "--force", "--set", "time.dt_fraction=0.9"});
+  const ProcessResult s = run_tiltdem({"run", kConfig, "-o", (dir / "settle").string(), "--force",
+                                       "--set", "time.dt_fraction=0.9"});
   EXPECT_EQ(s.exit_code, 1) << s.describe();
   EXPECT_CONTAINS(s.err, "unstable run");
   EXPECT_CONTAINS(s.err, "at step");
@@ -487,8 +497,8 @@ TEST(Unstable, run_that_blows_up_stops_with_a_diagnosis_and_exit_1) {
   // dt = 0.5 t_c: survives the settle, the overlap passes 5 % of D in the tilt (measured: step
   // 7600); the checkpoint written when the tilt began is kept and still readable.
   const fs::path out = dir / "tilt";
-  const ProcessResult t = run_tiltdem(
-      {"run", kConfig, "-o", out.string(), "--force", "--set", "time.dt_fraction=0.5"});
+  const ProcessResult t =
+      run_tiltdem({"run", kConfig, "-o", out.string(), "--force", "--set", "time.dt_fraction=0.5"});
   EXPECT_EQ(t.exit_code, 1) << t.describe();
   EXPECT_CONTAINS(t.err, "unstable run");
   EXPECT_CONTAINS(t.err, "at step");

@@ -53,7 +53,7 @@ std::string result_bytes(const fs::path& dir, const std::string& name) {
 /// Every result file of `ref` (snapshots included) is present in `dir` with the same bytes.
 void expect_same_results(const fs::path& ref, const fs::path& dir) {
   std::vector<std::string> files = {"timeseries.csv", "events.csv", "summary.json",
-                                    "snapshots.pvd", "walls.vtp", "config.toml"};
+                                    "snapshots.pvd",  "walls.vtp",  "config.toml"};
   std::size_t snaps = 0;
   for (const auto& e : fs::directory_iterator(ref / "snapshots")) {
     files.push_back("snapshots/" + e.path().filename().string());
@@ -97,7 +97,8 @@ ProcessResult interrupt(const ScratchDir& scratch, std::vector<std::string> args
   Child child(args, scratch.path());
   const bool was_ready = wait_until([&] { return !child.running() || ready(child); }, 300s);
   EXPECT_TRUE(was_ready && child.running())
-      << "the run ended (or hung) before it could be interrupted:\n" << child.err_so_far();
+      << "the run ended (or hung) before it could be interrupted:\n"
+      << child.err_so_far();
   child.signal(sig);
   return child.wait();
 }
@@ -217,9 +218,8 @@ TEST(Resume, interrupted_during_an_avalanche_resumes_to_the_same_events) {
   const auto step = settle_steps + static_cast<std::int64_t>((alpha_cut - kStart) / (20.0 * dt_s));
 
   const fs::path out = scratch / "run";
-  const ProcessResult r =
-      run_tiltdem({"run", kConfig, "-o", out.string()}, {},
-                  {"TILTDEM_TEST_INTERRUPT_AT_STEP=" + std::to_string(step)});
+  const ProcessResult r = run_tiltdem({"run", kConfig, "-o", out.string()}, {},
+                                      {"TILTDEM_TEST_INTERRUPT_AT_STEP=" + std::to_string(step)});
   ASSERT_EQ(r.exit_code, 130) << r.describe();
   const Checkpoint c = read_checkpoint(out);
   EXPECT_EQ(c.phase, 2);
@@ -228,8 +228,8 @@ TEST(Resume, interrupted_during_an_avalanche_resumes_to_the_same_events) {
   const StateData cd =
       read_state_file(out / "checkpoints" / "checkpoint.h5", StateKind::checkpoint);
   EXPECT_EQ(cd.attribute<std::int64_t>("/protocol/was_running"), 1);  // mid-avalanche
-  std::printf("[measured] interrupted at alpha = %.3f deg (avalanche %.3f -> %.3f deg)\n",
-              c.alpha, onset, stop);
+  std::printf("[measured] interrupted at alpha = %.3f deg (avalanche %.3f -> %.3f deg)\n", c.alpha,
+              onset, stop);
 
   const ProcessResult resumed = run_tiltdem({"run", kConfig, "-o", out.string(), "--resume"});
   ASSERT_EQ(resumed.exit_code, 0) << resumed.describe();

@@ -49,7 +49,7 @@ std::vector<std::string> lines_of(const std::string& text) {
 /// Files that must come out identical from two equal runs (relative to the run directory).
 std::vector<std::string> result_files(const fs::path& dir) {
   std::vector<std::string> files = {"timeseries.csv", "events.csv", "summary.json",
-                                    "snapshots.pvd", "walls.vtp", "config.toml"};
+                                    "snapshots.pvd",  "walls.vtp",  "config.toml"};
   for (const auto& e : fs::directory_iterator(dir / "snapshots"))
     files.push_back("snapshots/" + e.path().filename().string());
   return files;
@@ -102,8 +102,8 @@ TEST(Run, writes_every_output_file_with_its_content) {
 
   // log.txt: the whole story.
   const std::string log = read_file(out / "log.txt");
-  for (const char* s : {"groups:", "model:", "deposit: 300 spheres", "settle:", "tilt: 20 -> 34",
-                        "done in"})
+  for (const char* s :
+       {"groups:", "model:", "deposit: 300 spheres", "settle:", "tilt: 20 -> 34", "done in"})
     EXPECT_CONTAINS(log, s);
 
   // timeseries.csv: the header names units; rows are complete numbers; alpha runs 20 -> 34.
@@ -111,9 +111,9 @@ TEST(Run, writes_every_output_file_with_its_content) {
   ASSERT_GT(ts.size(), 100u);
   const auto header = split(ts[0], ',');
   EXPECT_EQ(header.size(), 30u);
-  for (const char* col : {"t_s", "alpha_deg", "beta_deg", "theta_s_deg", "ek_J",
-                          "mean_speed_m_s", "max_speed_m_s", "sum_displacement_m",
-                          "max_overlap_D", "contacts", "coordination", "packing_fraction"})
+  for (const char* col :
+       {"t_s", "alpha_deg", "beta_deg", "theta_s_deg", "ek_J", "mean_speed_m_s", "max_speed_m_s",
+        "sum_displacement_m", "max_overlap_D", "contacts", "coordination", "packing_fraction"})
     EXPECT_NE(std::find(header.begin(), header.end(), col), header.end()) << col;
   double prev_alpha = 0;
   for (std::size_t k = 1; k < ts.size(); ++k) {
@@ -163,8 +163,8 @@ TEST(Run, writes_every_output_file_with_its_content) {
     const std::string v = read_file(vtp);
     EXPECT_CONTAINS(v, "<VTKFile");
     EXPECT_CONTAINS(v, "NumberOfPoints=\"300\"");
-    for (const char* field : {"radius", "velocity", "speed", "omega", "velocity_class",
-                              "contacts", "bridges", "displacement", "id"})
+    for (const char* field : {"radius", "velocity", "speed", "omega", "velocity_class", "contacts",
+                              "bridges", "displacement", "id"})
       EXPECT_CONTAINS(v, std::string("Name=\"") + field + "\"");
     ++snapshots;
   }
@@ -216,8 +216,8 @@ TEST(PrepareTilt, one_packing_tilted_twice_gives_the_same_complete_run) {
   EXPECT_EQ(d.get<double>("/particles/radius").size(), 300u);
 
   for (const char* name : {"t1", "t2"}) {
-    std::vector<std::string> args = {"tilt", kConfig, "--packing", packing.string(), "-o",
-                                     (dir / name).string()};
+    std::vector<std::string> args = {"tilt",           kConfig, "--packing",
+                                     packing.string(), "-o",    (dir / name).string()};
     args.insert(args.end(), shorter.begin(), shorter.end());
     const ProcessResult t = run_tiltdem(args);
     ASSERT_EQ(t.exit_code, 0) << t.describe();

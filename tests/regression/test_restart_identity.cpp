@@ -96,17 +96,28 @@ bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
 void expect_bitwise_identical(const System& a, const System& b) {
   const Particles &p = a.particles, &q = b.particles;
   const std::pair<const char*, std::vector<double> Particles::*> reals[] = {
-      {"x", &Particles::x},           {"y", &Particles::y},
-      {"z", &Particles::z},           {"vx", &Particles::vx},
-      {"vy", &Particles::vy},         {"vz", &Particles::vz},
-      {"wx", &Particles::wx},         {"wy", &Particles::wy},
-      {"wz", &Particles::wz},         {"fx", &Particles::fx},
-      {"fy", &Particles::fy},         {"fz", &Particles::fz},
-      {"tx", &Particles::tx},         {"ty", &Particles::ty},
-      {"tz", &Particles::tz},         {"radius", &Particles::radius},
-      {"mass", &Particles::mass},     {"inv_mass", &Particles::inv_mass},
-      {"inv_inertia", &Particles::inv_inertia}, {"x0", &Particles::x0},
-      {"y0", &Particles::y0},         {"z0", &Particles::z0}};
+      {"x", &Particles::x},
+      {"y", &Particles::y},
+      {"z", &Particles::z},
+      {"vx", &Particles::vx},
+      {"vy", &Particles::vy},
+      {"vz", &Particles::vz},
+      {"wx", &Particles::wx},
+      {"wy", &Particles::wy},
+      {"wz", &Particles::wz},
+      {"fx", &Particles::fx},
+      {"fy", &Particles::fy},
+      {"fz", &Particles::fz},
+      {"tx", &Particles::tx},
+      {"ty", &Particles::ty},
+      {"tz", &Particles::tz},
+      {"radius", &Particles::radius},
+      {"mass", &Particles::mass},
+      {"inv_mass", &Particles::inv_mass},
+      {"inv_inertia", &Particles::inv_inertia},
+      {"x0", &Particles::x0},
+      {"y0", &Particles::y0},
+      {"z0", &Particles::z0}};
   for (const auto& [name, member] : reals) EXPECT_TRUE(same_bytes(p.*member, q.*member)) << name;
   EXPECT_TRUE(same_bytes(p.id, q.id)) << "id";
   const NeighborList &m = a.neighbors, &n = b.neighbors;
@@ -167,21 +178,22 @@ void restart_comparison(bool capillary, void (*damage)(System&) = nullptr) {
   const std::vector<std::int64_t> order_at_restart = b.particles.id;
   const std::size_t touching = count_flags(b.neighbors.flags, pair_flag::touching);
   const std::size_t wall_touching = count_flags(b.neighbors.wall_flags, pair_flag::touching);
-  std::size_t sliding = 0;
+  std::size_t with_history = 0;
   for (std::size_t e = 0; e < b.neighbors.xi.size(); ++e)
-    sliding += (b.neighbors.flags[e] & pair_flag::touching) && norm(b.neighbors.xi[e]) > 0;
+    with_history += (b.neighbors.flags[e] & pair_flag::touching) && norm(b.neighbors.xi[e]) > 0;
   EXPECT_GT(touching, 100u);
   EXPECT_GT(wall_touching, 10u);
-  EXPECT_GT(sliding, 50u) << "pairs with tangential history";
+  EXPECT_GT(with_history, 50u) << "pairs with tangential history";
   if (capillary) {
     EXPECT_GT(count_flags(b.neighbors.flags, pair_flag::bridge), 100u);
     EXPECT_GT(separated_bridges(b), 5u);
   }
-  std::printf("[measured] at the restart (%s): %zu touching pairs, %zu wall contacts, %zu with "
-              "tangential history, %zu bridges (%zu separated), %llu builds\n",
-              capillary ? "capillary" : "dry", touching, wall_touching, sliding,
-              count_flags(b.neighbors.flags, pair_flag::bridge), separated_bridges(b),
-              static_cast<unsigned long long>(builds_at_restart));
+  std::printf(
+      "[measured] at the restart (%s): %zu touching pairs, %zu wall contacts, %zu with "
+      "tangential history, %zu bridges (%zu separated), %llu builds\n",
+      capillary ? "capillary" : "dry", touching, wall_touching, with_history,
+      count_flags(b.neighbors.flags, pair_flag::bridge), separated_bridges(b),
+      static_cast<unsigned long long>(builds_at_restart));
 
   ScratchDir dir("restart");
   const fs::path file = dir / "state.h5";

@@ -23,7 +23,9 @@ namespace {
 std::atomic<int> g_capture_counter{0};
 
 /// NAME of a NAME=value entry.
-std::string env_name(const std::string& entry) { return entry.substr(0, entry.find('=')); }
+std::string env_name(const std::string& entry) {
+  return entry.substr(0, entry.find('='));
+}
 
 }  // namespace
 
@@ -123,7 +125,9 @@ ProcessResult Child::wait(std::chrono::seconds timeout) {
   return r;
 }
 
-std::string Child::err_so_far() const { return read_file(err_path_); }
+std::string Child::err_so_far() const {
+  return read_file(err_path_);
+}
 
 ProcessResult run_process(std::vector<std::string> args, const fs::path& cwd,
                           std::vector<std::string> env) {
