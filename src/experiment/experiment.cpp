@@ -4,6 +4,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -113,6 +115,38 @@ SettleCriteria settle_criteria(const Config& cfg, const Model& m, std::size_t n)
   return c;
 }
 
+/// Test hook (tests/e2e/test_resume_nosan.cpp): with TILTDEM_TEST_INTERRUPT_AT_STEP=N in the
+/// environment, the first interrupt poll (settle rest check or tilt loop) at or after engine step
+/// N acts as if SIGINT had arrived, so that tests can interrupt at an exact point of the run.
+void test_interrupt_hook(std::uint64_t step) {
+  static const long long at = [] {
+    const char* v = std::getenv("TILTDEM_TEST_INTERRUPT_AT_STEP");
+    return v ? std::atoll(v) : -1LL;
+  }();
+  if (at >= 0 && step >= static_cast<std::uint64_t>(at)) request_interrupt(SIGINT);
+}
+
+/// A settle that blows up (dt too large for the stiffness) stops here with a diagnosis instead of
+/// running on with non-finite positions into the packing metrics (SPEC §8). Called at every
+/// rest check of the settle loop.
+void check_settle_stability(const Model& model, const System& sys) {
+  const Particles& p = sys.particles;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (!std::isfinite(p.x[i] + p.y[i] + p.z[i] + p.vx[i] + p.vy[i] + p.vz[i]))
+      throw RunError(fmt::format(
+          "unstable run while settling: particle id {} has a non-finite position or velocity at "
+          "step {} (t = {:.6g} s). Fix: reduce time.dt_fraction or check the stiffness "
+          "(contact.kappa)",
+          p.id[i], sys.step_count, sys.time * model.units.time));
+  const double d = model.d_mean / model.units.length;
+  const double ov = sys.contact_stats().max_overlap;
+  if (ov > 0.05 * d)
+    throw RunError(fmt::format(
+        "unstable run while settling: overlap {:.3g} D exceeds 5 % of D at step {} (t = {:.6g} "
+        "s). Fix: stiffer grains (contact.kappa) or a smaller time.dt_fraction",
+        ov / d, sys.step_count, sys.time * model.units.time));
+}
+
 /// Settles `sys` (fresh: right after deposition; else resumed from a checkpoint). On an
 /// interrupt calls on_interrupt() (which writes a checkpoint) and throws Interrupted.
 void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareReport& rep,
@@ -125,7 +159,12 @@ void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareR
   const SettleCriteria c = settle_criteria(cfg, model, sys.particles.size());
   const auto t0 = Clock::now();
   const SettleReport r = settle(
-      sys, model.gravity(0.0), c, [] { return interrupt_requested(); },
+      sys, model.gravity(0.0), c,
+      [&] {
+        check_settle_stability(model, sys);
+        test_interrupt_hook(sys.step_count);  // test hook, see its definition
+        return interrupt_requested();
+      },
       [&](const SettleReport& s) {
         if (!progress) return;
         ProgressInfo pi;
@@ -400,8 +439,10 @@ void Experiment::setup_directory() {
   if (nonempty && opt_.overwrite) {
     for (const auto& e : fs::directory_iterator(d)) fs::remove_all(e.path());
   }
-  fs::create_directories(d / "checkpoints");
-  fs::create_directories(d / "snapshots");
+  // Only the directory itself: checkpoints/ and snapshots/ are made when first written, so a run
+  // refused at setup (a box too small for N, a bad packing) leaves an empty directory that the
+  // corrected command may use without --overwrite.
+  fs::create_directories(d);
 }
 
 void Experiment::run() {
@@ -510,6 +551,7 @@ void Experiment::tilt_loop() {
         while (next_snap_t_ <= sys_.time) next_snap_t_ += snap_t_;
     }
     if (sys_.step_count % 256 == 0) {
+      test_interrupt_hook(sys_.step_count);  // test hook, see its definition
       if (interrupt_requested()) {
         write_checkpoint();
         write_outputs(false);
@@ -664,6 +706,7 @@ void Experiment::snapshot(const std::string& why) {
                 {"displacement", 3, std::move(disp)},     {"contacts", 1, std::move(contacts)},
                 {"bridges", 1, std::move(bridges)}};
   const std::string name = fmt::format("snap_{:05d}.vtp", snapshots_);
+  fs::create_directories(dir() / "snapshots");
   write_vtp((dir() / "snapshots" / name).string(), pts);
   pvd_.push_back({alpha_, "snapshots/" + name});
   ++snapshots_;
@@ -731,9 +774,23 @@ void Experiment::write_checkpoint() {
                             prep_.settle_time_s, prep_.max_speed, prep_.max_overlap,
                             prep_.floor_areal_fraction, prep_.converged ? 1.0 : 0.0,
                             prep_.deposition_seconds});
+  fs::create_directories(checkpoint_path().parent_path());
   write_state_file(checkpoint_path(), d);
   last_ckpt_ = Clock::now();
 }
+
+namespace {
+/// A resolved configuration without its full-line comments: the "# sources:" line names the file
+/// the values came from, which may be spelt differently (a relative path, DIR/config.toml) for
+/// the same values, so resuming compares the values only.
+std::string config_values(const std::string& toml) {
+  std::istringstream in(toml);
+  std::string line, out;
+  while (std::getline(in, line))
+    if (line.empty() || line[0] != '#') out += line + '\n';
+  return out;
+}
+}  // namespace
 
 bool Experiment::try_resume() {
   const fs::path cp = checkpoint_path();
@@ -742,11 +799,18 @@ bool Experiment::try_resume() {
     return false;
   }
   const StateData d = read_state_file(cp, StateKind::checkpoint);
-  if (d.attribute<std::string>("/config") != cfg_.to_toml())
+  if (config_values(d.attribute<std::string>("/config")) != config_values(cfg_.to_toml()))
     throw ConfigError(fmt::format(
         "cannot resume '{}': its configuration differs from this one. Fix: resume with the "
         "same configuration and --set options (see {}/config.toml), or use --overwrite.",
         dir().string(), dir().string()));
+  // Keep the log of the interrupted session(s): log.txt is rewritten from log_ when this one ends.
+  if (std::ifstream old(dir() / "log.txt"); old) {
+    std::ostringstream prev;
+    prev << old.rdbuf();
+    log_.str(prev.str() + log_.str());
+    log_.seekp(0, std::ios_base::end);
+  }
   phase_ = static_cast<Phase>(d.attribute<std::int64_t>("/protocol/phase"));
   sys_.walls[wall_x1].top = d.attribute<double>("/protocol/downhill_top");
   // The law (and so the neighbour range) must be the one of the phase before restoring.
