@@ -215,8 +215,7 @@ int main(int argc, char** argv) {
     }
     if (*prepare) {
       const Config cfg = load_config(config_path, sets, force);
-      prepare_packing(cfg, packing_path, log_line,
-                      [](const ProgressInfo& p) { g_progress(p); });
+      prepare_packing(cfg, packing_path, log_line, [](const ProgressInfo& p) { g_progress(p); });
       g_progress.finish();
       return 0;
     }

@@ -9,7 +9,9 @@ namespace tiltdem {
 
 namespace {
 std::atomic<int> g_signal{0};
-extern "C" void on_signal(int sig) { g_signal.store(sig); }
+extern "C" void on_signal(int sig) {
+  g_signal.store(sig);
+}
 }  // namespace
 
 void install_interrupt_handlers() {
@@ -24,9 +26,17 @@ void install_interrupt_handlers() {
   sigaddset(&set, SIGTERM);
   sigprocmask(SIG_UNBLOCK, &set, nullptr);
 }
-bool interrupt_requested() { return g_signal.load() != 0; }
-int interrupt_signal() { return g_signal.load(); }
-void request_interrupt(int sig) { g_signal.store(sig); }
-void clear_interrupt() { g_signal.store(0); }
+bool interrupt_requested() {
+  return g_signal.load() != 0;
+}
+int interrupt_signal() {
+  return g_signal.load();
+}
+void request_interrupt(int sig) {
+  g_signal.store(sig);
+}
+void clear_interrupt() {
+  g_signal.store(0);
+}
 
 }  // namespace tiltdem

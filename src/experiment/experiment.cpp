@@ -346,7 +346,8 @@ class Experiment {
     alpha_start_ = cfg.num("tilt.start_angle");
     alpha_end_ = cfg.num("tilt.end_angle");
     rest_time_ = cfg.num("tilt.rest_time") / u.time;
-    hold_steps_ = static_cast<std::uint64_t>(std::ceil(cfg.num("tilt.hold_time") / u.time / model_.dt));
+    hold_steps_ =
+        static_cast<std::uint64_t>(std::ceil(cfg.num("tilt.hold_time") / u.time / model_.dt));
     leaving_ = cfg.str("box.variant") == "leaving";
     interval_t_ = cfg.num("measure.interval_time") / u.time;
     interval_a_ = cfg.num("measure.interval_angle");

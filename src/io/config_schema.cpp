@@ -234,7 +234,8 @@ std::vector<KeySpec> build_schema() {
       real("capillary.bridge_volume", "m^3", 0, above(0),
            "liquid bridge volume V_b (exponential, willett, mikami); 0 = not used", 0.0),
       real("capillary.resolution_speed", "m/s", 0.01, above(0),
-           "separation speed the capillary range must be resolved for (PHYSICS §5.7: range >= 10 v dt)"),
+           "separation speed the capillary range must be resolved for (PHYSICS §5.7: range >= 10 v "
+           "dt)"),
       boolean("capillary.walls", false, "bridges between spheres and walls too"),
       choice("capillary.coulomb_normal", "contact", {"contact", "total", "jkr_like"},
              "normal force in the Coulomb limit: contact force, contact - capillary, or JKR-like"),

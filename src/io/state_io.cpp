@@ -60,8 +60,10 @@ std::vector<NeighborList::PairRecord> load_pairs(const StateData& in, const std:
     if (ij[2 * k] >= n_particles || ij[2 * k + 1] >= n_other)
       throw FileError(in.source, "pair index out of range in " + group,
                       "the file is damaged; use an earlier checkpoint");
-    recs[k] = {static_cast<std::uint32_t>(ij[2 * k]), static_cast<std::uint32_t>(ij[2 * k + 1]),
-               {xi[3 * k], xi[3 * k + 1], xi[3 * k + 2]}, fl[k]};
+    recs[k] = {static_cast<std::uint32_t>(ij[2 * k]),
+               static_cast<std::uint32_t>(ij[2 * k + 1]),
+               {xi[3 * k], xi[3 * k + 1], xi[3 * k + 2]},
+               fl[k]};
   }
   return recs;
 }
@@ -92,9 +94,9 @@ void store_system(const System& sys, StateData& out) {
   out.set_attribute("/engine/step", static_cast<std::int64_t>(sys.step_count));
   out.set_attribute("/engine/rebuilds_since_sort",
                     static_cast<std::int64_t>(sys.rebuilds_since_sort()));
-  out.put("/engine/neighbor_stats",
-          std::vector<std::uint64_t>{nl.stats.builds, nl.stats.missed_contacts,
-                                     nl.stats.lost_states});
+  out.put(
+      "/engine/neighbor_stats",
+      std::vector<std::uint64_t>{nl.stats.builds, nl.stats.missed_contacts, nl.stats.lost_states});
 }
 
 void restore_system(const StateData& in, System& sys) {
@@ -112,9 +114,9 @@ void restore_system(const StateData& in, System& sys) {
   p.inv_mass = in.get<double>("/particles/inv_mass");
   p.inv_inertia = in.get<double>("/particles/inv_inertia");
   p.id = in.get<std::int64_t>("/particles/id");
-  for (const std::size_t s : {p.vx.size(), p.wx.size(), p.fx.size(), p.tx.size(), p.x0.size(),
-                              p.radius.size(), p.mass.size(), p.inv_mass.size(),
-                              p.inv_inertia.size(), p.id.size()})
+  for (const std::size_t s :
+       {p.vx.size(), p.wx.size(), p.fx.size(), p.tx.size(), p.x0.size(), p.radius.size(),
+        p.mass.size(), p.inv_mass.size(), p.inv_inertia.size(), p.id.size()})
     if (s != n)
       throw FileError(in.source, "particle arrays of different lengths",
                       "the file is damaged; use an earlier checkpoint");

@@ -60,10 +60,10 @@ void write_walls_vtp(const std::string& path, double lx, double ly, double heigh
                      double downhill_top) {
   const double hx = std::min(height, downhill_top);
   const double p[][3] = {
-      {0, 0, 0},       {lx, 0, 0},  {lx, ly, 0},  {0, ly, 0},        // floor 0-3
-      {0, 0, height},  {0, ly, height},                              // x0 top 4-5
-      {lx, 0, hx},     {lx, ly, hx},                                 // x1 top 6-7
-      {lx, 0, height}, {lx, ly, height},                             // 8-9 (y walls top at x1)
+      {0, 0, 0},       {lx, 0, 0},       {lx, ly, 0}, {0, ly, 0},  // floor 0-3
+      {0, 0, height},  {0, ly, height},                            // x0 top 4-5
+      {lx, 0, hx},     {lx, ly, hx},                               // x1 top 6-7
+      {lx, 0, height}, {lx, ly, height},                           // 8-9 (y walls top at x1)
   };
   const int polys[][4] = {{0, 1, 2, 3}, {0, 3, 5, 4}, {1, 2, 7, 6}, {0, 1, 8, 4}, {3, 2, 9, 5}};
   std::ostringstream xml;
@@ -74,7 +74,8 @@ void write_walls_vtp(const std::string& path, double lx, double ly, double heigh
   for (const auto& q : p) xml << "          " << q[0] << ' ' << q[1] << ' ' << q[2] << '\n';
   xml << "        </DataArray>\n      </Points>\n      <Polys>\n        <DataArray "
          "type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
-  for (const auto& q : polys) xml << "          " << q[0] << ' ' << q[1] << ' ' << q[2] << ' ' << q[3] << '\n';
+  for (const auto& q : polys)
+    xml << "          " << q[0] << ' ' << q[1] << ' ' << q[2] << ' ' << q[3] << '\n';
   xml << "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" "
          "format=\"ascii\">\n          4 8 12 16 20\n        </DataArray>\n      </Polys>\n"
          "    </Piece>\n  </PolyData>\n</VTKFile>\n";

@@ -8,11 +8,11 @@
 namespace tiltdem {
 
 struct SettleCriteria {
-  double v_rest = 0;       // max |v| threshold (reduced)
-  double ek_rest = 1e-8;   // threshold on E_k / (N m̄ g D̄)
-  double ek_scale = 1;     // N m̄ g D̄ in reduced units
-  double max_time = 0;     // give up once the simulated time (from t = 0) reaches this (reduced)
-  int check_every = 200;   // steps between checks
+  double v_rest = 0;      // max |v| threshold (reduced)
+  double ek_rest = 1e-8;  // threshold on E_k / (N m̄ g D̄)
+  double ek_scale = 1;    // N m̄ g D̄ in reduced units
+  double max_time = 0;    // give up once the simulated time (from t = 0) reaches this (reduced)
+  int check_every = 200;  // steps between checks
 };
 
 struct SettleReport {
