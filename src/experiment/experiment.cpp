@@ -81,8 +81,7 @@ PrepareReport deposit(const Config& cfg, const Model& model, System& sys) {
   dp.layer_thickness_fraction = cfg.num("prepare.layer_thickness");
   dp.n_fail = static_cast<int>(cfg.integer("prepare.n_fail"));
   dp.seed = static_cast<std::uint64_t>(cfg.integer("run.seed"));
-  const double r_max = model.r_mean * (1.0 + model.dispersion);
-  dp.max_height = model.box.height - r_max;
+  dp.max_height = model.box.height;  // centres up to the (open) box height
   const DepositionResult res = deposit_powell(dp);
   if (res.centres.size() < dp.n_max)
     throw ConfigError(cfg.problem(
