@@ -3,11 +3,14 @@
 # dt, skin and walls (SPEC §7). See docs/lammps.md.
 #
 #   bench/compare_lammps.sh [--n 16000] [--steps 2000] [--threads 1] [--dir DIR]
+#                           [--model dry|capillary] [--packing-cache FILE]
 #                           [--tiltdem build/tiltdem] [--lmp lmp] [--lammps-only]
 #
 # tiltdem writes the packing it benchmarks (DIR/packing.data) and the LAMMPS lines of its contact
 # law (DIR/in.contact); this script adds DIR/in.bench and runs LAMMPS on it. --threads T runs
 # tiltdem with T threads and LAMMPS with T MPI ranks (this Debian LAMMPS has no OPENMP package).
+# --model is the tiltdem side's contact model (LAMMPS always runs the dry law: it has no
+# capillary law). --packing-cache FILE is passed to tiltdem bench (reuses a settled packing).
 # --lammps-only reuses DIR/packing.data and DIR/in.contact (and DIR/tiltdem.log if present)
 # without running tiltdem. Builds nothing.
 set -euo pipefail
@@ -19,13 +22,15 @@ dir=""
 tiltdem=build/tiltdem
 lmp=${LMP:-lmp}
 lammps_only=0
+model=dry
+cache=""
 
 die() {
   echo "compare_lammps: $*" >&2
   exit 1
 }
 usage() {
-  sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'
   exit "${1:-0}"
 }
 need_value() {
@@ -40,11 +45,14 @@ while [ $# -gt 0 ]; do
     --dir) need_value "$@"; dir=$2; shift 2 ;;
     --tiltdem) need_value "$@"; tiltdem=$2; shift 2 ;;
     --lmp) need_value "$@"; lmp=$2; shift 2 ;;
+    --model) need_value "$@"; model=$2; shift 2 ;;
+    --packing-cache) need_value "$@"; cache=$2; shift 2 ;;
     --lammps-only) lammps_only=1; shift ;;
     -h | --help) usage 0 ;;
     *) echo "compare_lammps: unknown argument '$1'" >&2; usage 2 ;;
   esac
 done
+case "$model" in dry | capillary) ;; *) die "--model must be dry or capillary, got '$model'" ;; esac
 for v in n steps threads; do
   [[ ${!v} =~ ^[1-9][0-9]*$ ]] || die "--$v must be a positive integer, got '${!v}'"
 done
@@ -89,9 +97,12 @@ if [ "$lammps_only" -eq 0 ]; then
   [ -x "$tiltdem" ] ||
     die "'$tiltdem' not found or not executable: build it first" \
       "(cmake -S . -B build -G Ninja && ninja -C build tiltdem)"
-  echo "compare_lammps: running tiltdem bench --n $n --steps $steps --threads $threads" >&2
-  if ! "$tiltdem" bench --n "$n" --steps "$steps" --threads "$threads" --export-lammps "$dir" \
-    >"$dir/tiltdem.log" 2>&1; then
+  extra=()
+  [ -z "$cache" ] || extra+=(--packing-cache "$cache")
+  echo "compare_lammps: running tiltdem bench --n $n --steps $steps --threads $threads" \
+    "--model $model ${extra[*]}" >&2
+  if ! "$tiltdem" bench --n "$n" --steps "$steps" --threads "$threads" --model "$model" \
+    "${extra[@]}" --export-lammps "$dir" >"$dir/tiltdem.log" 2>&1; then
     cat "$dir/tiltdem.log" >&2
     die "tiltdem bench failed (log: $dir/tiltdem.log)"
   fi
@@ -151,7 +162,8 @@ echo
 echo "$lmp_atoms spheres, $steps steps, dt = $dt s, skin = $skin m; $version; load before: $load"
 printf '%-10s %-14s %18s\n' code "threads/ranks" "particle-steps/s"
 if [ -n "$tiltdem_rate" ]; then
-  printf '%-10s %-14s %18s\n' tiltdem "$threads" "$tiltdem_rate"
+  printf '%-10s %-14s %18s\n' "tiltdem" "$threads" "$tiltdem_rate"
+  [ "$model" = dry ] || echo "(tiltdem ran the $model model; LAMMPS the dry law)"
 fi
 printf '%-10s %-14s %18s\n' LAMMPS "$lmp_procs" "$lmp_rate"
 if [ -n "$tiltdem_rate" ]; then
