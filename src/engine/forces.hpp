@@ -2,104 +2,78 @@
 /// \file The force loops, written once and instantiated per pair law (contact/laws.hpp).
 ///
 /// Sphere-sphere pairs come from the half neighbour list; each pair is evaluated once and its
-/// force applied to both particles (Newton 3). The accumulation order is fixed by the list (row i
-/// in slot order, partners sorted), so the result is deterministic.
+/// force applied to both particles (Newton 3). The accumulation order is fixed by the list and is
+/// the same for any number of threads, so results are bitwise independent of the thread count:
+///
+///  - serial order (one thread): rows i in slot order; the force of entry (i, j) is subtracted
+///    from j's accumulator as it is evaluated ("scatter"), i's own row is summed in a local and
+///    added after the row. For particle k this sums: the contributions of the rows i < k in
+///    increasing i, then its own row, then its walls (in wall-list order);
+///  - threaded: rows are split into contiguous chunks (ForcePartition, rebuilt after every
+///    neighbour build). A particle that receives a contribution from a row of an earlier chunk is
+///    a "band" particle: every contribution to it is stored per entry ("deferred") and gathered
+///    after a barrier in row order, followed by its own row sum — the serial order again. All
+///    other contributions scatter directly, since they come from the thread's own rows only.
+///
+/// Walls and the second half kick of velocity Verlet are done per particle as soon as its pair
+/// force is complete (right after its row, or after the gather for band particles): rows k > i
+/// never read particle i (their partners are > k), so this is the serial result.
+/// Docs: docs/performance.md.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <memory>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
+#include "contact/batch_laws.hpp"
 #include "contact/cohesion.hpp"
 #include "contact/laws.hpp"
+#include "core/parallel.hpp"
 #include "engine/system.hpp"
 
 namespace tiltdem {
 
-template <class Law>
-void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& p, NeighborList& nl,
-                            std::span<const Wall> walls, ContactStats& st) {
-  const std::size_t n = p.size();
-  const double range = law.range();
-  double* __restrict fx = p.fx.data();
-  double* __restrict fy = p.fy.data();
-  double* __restrict fz = p.fz.data();
-  double* __restrict tx = p.tx.data();
-  double* __restrict ty = p.ty.data();
-  double* __restrict tz = p.tz.data();
-  std::fill(p.fx.begin(), p.fx.end(), 0.0);
-  std::fill(p.fy.begin(), p.fy.end(), 0.0);
-  std::fill(p.fz.begin(), p.fz.end(), 0.0);
-  std::fill(p.tx.begin(), p.tx.end(), 0.0);
-  std::fill(p.ty.begin(), p.ty.end(), 0.0);
-  std::fill(p.tz.begin(), p.tz.end(), 0.0);
-  const double* __restrict px = p.x.data();
-  const double* __restrict py = p.y.data();
-  const double* __restrict pz = p.z.data();
-  const double* __restrict rad = p.radius.data();
-  const double* __restrict mass = p.mass.data();
-  const std::uint32_t* __restrict partner = nl.partner.data();
-  const std::uint32_t* __restrict offset = nl.offset.data();
-  Vec3* __restrict hist = nl.xi.data();
-  std::uint8_t* __restrict flg = nl.flags.data();
+namespace detail {
 
-  std::uint64_t touching = 0, sliding = 0, bridges = 0, bonds = 0, active = 0;
+/// Contact counts of one chunk; summed in chunk order (integers and max: exact).
+struct ChunkStats {
+  std::uint64_t touching = 0, sliding = 0, bridges = 0, bonds = 0, active = 0, wall_touching = 0;
   double max_overlap = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double xi_ = px[i], yi = py[i], zi = pz[i], ri = rad[i], mi = mass[i];
-    const Vec3 vi = p.vel(i), wi = p.omega(i);
-    double fxi = 0.0, fyi = 0.0, fzi = 0.0, txi = 0.0, tyi = 0.0, tzi = 0.0;
-    for (std::uint32_t e = offset[i]; e < offset[i + 1]; ++e) {
-      const std::uint32_t j = partner[e];
-      const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
-      const double d2 = dx * dx + dy * dy + dz * dz;
-      const double rsum = ri + rad[j];
-      const double reach = rsum + range;
-      if (d2 >= reach * reach) {
-        if (flg[e]) {
-          flg[e] = 0;  // out of range: contact and any bridge are gone
-          hist[e] = Vec3{};
-        }
-        continue;
-      }
-      const double d = std::sqrt(d2);
-      const double inv_d = 1.0 / d;
-      PairKinematics k;
-      k.n = {dx * inv_d, dy * inv_d, dz * inv_d};
-      k.delta = rsum - d;
-      const double mj = mass[j];
-      k.m_eff = mi * mj / (mi + mj);
-      const Vec3 wsum = ri * wi + rad[j] * p.omega(j);
-      k.vc = (vi - p.vel(j)) + cross(wsum, k.n);
-      k.r_i = ri;
-      k.r_j = rad[j];
-      k.r_h = 2.0 * ri * rad[j] / rsum;
-      k.mu = cp.mu;
-      PairForce out;
-      if (!law.evaluate(cp, k, hist[e], flg[e], out)) continue;
-      const std::uint8_t f = flg[e];
-      touching += (f & pair_flag::touching) != 0;
-      sliding += (f & pair_flag::sliding) != 0;
-      bridges += (f & pair_flag::bridge) != 0;
-      bonds += (f & pair_flag::bond) != 0;
-      active += (f & (pair_flag::touching | pair_flag::bridge)) != 0;
-      max_overlap = std::max(max_overlap, k.delta);
-      fxi += out.force.x, fyi += out.force.y, fzi += out.force.z;
-      txi += ri * out.arm.x, tyi += ri * out.arm.y, tzi += ri * out.arm.z;
-      fx[j] -= out.force.x, fy[j] -= out.force.y, fz[j] -= out.force.z;
-      tx[j] += k.r_j * out.arm.x, ty[j] += k.r_j * out.arm.y, tz[j] += k.r_j * out.arm.z;
-    }
-    fx[i] += fxi, fy[i] += fyi, fz[i] += fzi;
-    tx[i] += txi, ty[i] += tyi, tz[i] += tzi;
+};
+
+/// Second half kick of velocity Verlet, done inside the force loop when `on`.
+struct KickParams {
+  bool on = false;
+  double h = 0.0;  // dt / 2
+  Vec3 g{};
+};
+
+/// The force loop over rows [row0, row1) and their walls. `Parallel`: rows of one chunk of a
+/// ForcePartition (contributions to band particles deferred, band particles' own sums, walls and
+/// kicks left to `gather_band`).
+template <class Law, bool Parallel>
+struct PairLoop {
+  const Law& law;
+  const ContactParams cp;  // a copy: the compiler keeps it in registers
+  Particles& p;
+  NeighborList& nl;
+  std::span<const Wall> walls;
+  ForcePartition& part;
+  KickParams kick;
+
+  void zero(std::size_t a, std::size_t b) const {
+    for (auto* v : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz})
+      std::fill(v->begin() + static_cast<std::ptrdiff_t>(a), v->begin() + static_cast<std::ptrdiff_t>(b), 0.0);
   }
 
-  // Sphere-wall pairs: same laws with R_j -> infinity and m_eff = m_i.
-  std::uint64_t wall_touching = 0;
-  const std::size_t nw = nl.wall_particle.size();
-  for (std::size_t e = 0; e < nw; ++e) {
-    const std::uint32_t i = nl.wall_particle[e];
+  /// Wall entry e (particle i): the same laws with R_j -> infinity and m_eff = m_i.
+  [[gnu::flatten, gnu::noinline]] void wall(std::uint32_t e, std::uint32_t i, ChunkStats& st) const {
+    const double range = law.range();
     const Wall& w = walls[nl.wall_index[e]];
     const Vec3 pos = p.pos(i);
-    const double ri = rad[i];
+    const double ri = p.radius[i];
     const double dist = w.distance(pos);
     const bool below_top = pos.z <= w.top;
     if (!below_top || dist >= ri + range) {
@@ -107,31 +81,476 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
         nl.wall_flags[e] = 0;
         nl.wall_xi[e] = Vec3{};
       }
-      continue;
+      return;
     }
     PairKinematics k;
     k.n = -w.normal;
     k.delta = ri - dist;
-    k.m_eff = mass[i];
+    k.m_eff = p.mass[i];
     k.vc = p.vel(i) + cross(ri * p.omega(i), k.n);
     k.r_i = ri;
     k.r_j = 0.0;
     k.r_h = 2.0 * ri;
     k.mu = cp.mu_wall;
     PairForce out;
-    if (!law.evaluate(cp, k, nl.wall_xi[e], nl.wall_flags[e], out)) continue;
-    wall_touching += (nl.wall_flags[e] & pair_flag::touching) != 0;
-    max_overlap = std::max(max_overlap, k.delta);
-    fx[i] += out.force.x, fy[i] += out.force.y, fz[i] += out.force.z;
-    tx[i] += ri * out.arm.x, ty[i] += ri * out.arm.y, tz[i] += ri * out.arm.z;
+    if (!law.evaluate(cp, k, nl.wall_xi[e], nl.wall_flags[e], out)) return;
+    st.wall_touching += (nl.wall_flags[e] & pair_flag::touching) != 0;
+    st.max_overlap = std::max(st.max_overlap, k.delta);
+    p.fx[i] += out.force.x, p.fy[i] += out.force.y, p.fz[i] += out.force.z;
+    p.tx[i] += ri * out.arm.x, p.ty[i] += ri * out.arm.y, p.tz[i] += ri * out.arm.z;
   }
-  st.touching = touching;
-  st.sliding = sliding;
-  st.bridges = bridges;
-  st.bonds = bonds;
-  st.active = active;
-  st.wall_touching = wall_touching;
-  st.max_overlap = max_overlap;
+
+  /// Walls of particle i (wall cursor `w` at its first entry or beyond), then the kick.
+  void finish(std::uint32_t i, std::uint32_t& w, std::uint32_t wall_end, ChunkStats& st) const {
+    const std::uint32_t* wp = nl.wall_particle.data();
+    while (w < wall_end && wp[w] < i) ++w;
+    for (; w < wall_end && wp[w] == i; ++w) wall(w, i, st);
+    kick_one(i);
+  }
+
+  /// The second half kick of particle i (when on).
+  void kick_one(std::uint32_t i) const {
+    if (kick.on) {
+      const double h = kick.h;
+      const double im = p.inv_mass[i], ii = p.inv_inertia[i];
+      p.vx[i] += h * (p.fx[i] * im + kick.g.x);
+      p.vy[i] += h * (p.fy[i] * im + kick.g.y);
+      p.vz[i] += h * (p.fz[i] * im + kick.g.z);
+      p.wx[i] += h * p.tx[i] * ii;
+      p.wy[i] += h * p.ty[i] * ii;
+      p.wz[i] += h * p.tz[i] * ii;
+    }
+  }
+
+  // flatten: the law (evaluate, tangential force, hooks) is inlined into the loop.
+  [[gnu::flatten]] void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0, std::uint32_t wall1,
+            std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0, ChunkStats& st) const {
+    const double range = law.range();
+    double* __restrict fx = p.fx.data();
+    double* __restrict fy = p.fy.data();
+    double* __restrict fz = p.fz.data();
+    double* __restrict tx = p.tx.data();
+    double* __restrict ty = p.ty.data();
+    double* __restrict tz = p.tz.data();
+    const double* __restrict px = p.x.data();
+    const double* __restrict py = p.y.data();
+    const double* __restrict pz = p.z.data();
+    const double* __restrict vx = p.vx.data();
+    const double* __restrict vy = p.vy.data();
+    const double* __restrict vz = p.vz.data();
+    const double* __restrict wx = p.wx.data();
+    const double* __restrict wy = p.wy.data();
+    const double* __restrict wz = p.wz.data();
+    const double* __restrict rad = p.radius.data();
+    const double* __restrict mass = p.mass.data();
+    const std::uint32_t* __restrict partner = nl.partner.data();
+    const std::uint32_t* __restrict offset = nl.offset.data();
+    Vec3* __restrict hist = nl.xi.data();
+    std::uint8_t* __restrict flg = nl.flags.data();
+    [[maybe_unused]] const std::uint8_t* __restrict band = part.band.data();
+    [[maybe_unused]] const std::uint32_t* __restrict band_list = part.band_list.data();
+    [[maybe_unused]] const std::uint32_t* __restrict defer_slot = part.defer_slot.data();
+    [[maybe_unused]] DeferredContribution* __restrict slots = part.slots.data();
+    std::uint32_t bc = band0, dc = defer0, w = wall0;
+
+    std::uint64_t touching = 0, sliding = 0, bridges = 0, bonds = 0, active = 0;
+    double max_overlap = 0.0;
+    for (std::uint32_t i = row0; i < row1; ++i) {
+      const double xi_ = px[i], yi = py[i], zi = pz[i], ri = rad[i], mi = mass[i];
+      const Vec3 vi{vx[i], vy[i], vz[i]}, wi{wx[i], wy[i], wz[i]};
+      double fxi = 0.0, fyi = 0.0, fzi = 0.0, txi = 0.0, tyi = 0.0, tzi = 0.0;
+      const std::uint32_t e1 = offset[i + 1];
+      for (std::uint32_t e = offset[i]; e < e1; ++e) {
+        const std::uint32_t j = partner[e];
+        const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
+        const double d2 = dx * dx + dy * dy + dz * dz;
+        const double rj = rad[j];
+        const double rsum = ri + rj;
+        const double reach = rsum + range;
+        PairKinematics k;
+        PairForce out;
+        bool hit = false;
+        if (d2 >= reach * reach) {
+          if (flg[e]) {
+            flg[e] = 0;  // out of range: contact and any bridge are gone
+            hist[e] = Vec3{};
+          }
+        } else {
+          const double d = std::sqrt(d2);
+          const double inv_d = 1.0 / d;
+          k.n = {dx * inv_d, dy * inv_d, dz * inv_d};
+          k.delta = rsum - d;
+          const double mj = mass[j];
+          k.m_eff = mi * mj / (mi + mj);
+          const Vec3 wsum = ri * wi + rj * Vec3{wx[j], wy[j], wz[j]};
+          k.vc = (vi - Vec3{vx[j], vy[j], vz[j]}) + cross(wsum, k.n);
+          k.r_i = ri;
+          k.r_j = rj;
+          k.r_h = 2.0 * ri * rj / rsum;
+          k.mu = cp.mu;
+          hit = law.evaluate(cp, k, hist[e], flg[e], out);
+        }
+        if constexpr (Parallel) {
+          if (band[j]) {
+            DeferredContribution& s = slots[defer_slot[dc++]];
+            s.active = hit;
+            if (!hit) continue;
+            s.f[0] = out.force.x, s.f[1] = out.force.y, s.f[2] = out.force.z;
+            s.t[0] = rj * out.arm.x, s.t[1] = rj * out.arm.y, s.t[2] = rj * out.arm.z;
+          }
+        }
+        if (!hit) continue;
+        const std::uint8_t f = flg[e];
+        touching += (f & pair_flag::touching) != 0;
+        sliding += (f & pair_flag::sliding) != 0;
+        bridges += (f & pair_flag::bridge) != 0;
+        bonds += (f & pair_flag::bond) != 0;
+        active += (f & (pair_flag::touching | pair_flag::bridge)) != 0;
+        max_overlap = std::max(max_overlap, k.delta);
+        fxi += out.force.x, fyi += out.force.y, fzi += out.force.z;
+        txi += ri * out.arm.x, tyi += ri * out.arm.y, tzi += ri * out.arm.z;
+        if constexpr (Parallel) {
+          if (band[j]) continue;
+        }
+        fx[j] -= out.force.x, fy[j] -= out.force.y, fz[j] -= out.force.z;
+        tx[j] += rj * out.arm.x, ty[j] += rj * out.arm.y, tz[j] += rj * out.arm.z;
+      }
+      if constexpr (Parallel) {
+        if (bc < band1 && band_list[bc] == i) {
+          part.own[bc++] = RowSum{{fxi, fyi, fzi}, {txi, tyi, tzi}};
+          continue;  // walls and kick after the gather
+        }
+      }
+      fx[i] += fxi, fy[i] += fyi, fz[i] += fzi;
+      tx[i] += txi, ty[i] += tyi, tz[i] += tzi;
+      finish(i, w, wall1, st);
+    }
+    st.touching += touching;
+    st.sliding += sliding;
+    st.bridges += bridges;
+    st.bonds += bonds;
+    st.active += active;
+    st.max_overlap = std::max(st.max_overlap, max_overlap);
+  }
+
+  /// Indices of the lanes of a batch, and the own-row sums of its rows.
+  static constexpr std::size_t batch_rows = 256;  // rows per batch at most
+  struct LaneIndex {
+    std::uint32_t e[batch::PairBatch::capacity];     // entry
+    std::uint32_t j[batch::PairBatch::capacity];     // partner
+    std::uint32_t r[batch::PairBatch::capacity];     // row, relative to the batch's first row
+    std::uint32_t slot[batch::PairBatch::capacity];  // deferred slot or none (Parallel)
+    RowSum acc[batch_rows + 1];                      // own-row sums
+  };
+  static constexpr std::uint32_t no_slot = ~std::uint32_t{0};
+  /// Where stage 1 resumes: row i, entry e, deferred-entry cursor dc.
+  struct FillCursor {
+    std::uint32_t i, e, dc;
+  };
+
+  /// Stage 1: the in-range entries from `cur` on into the batch, until it is full, holds
+  /// batch_rows rows, or the rows end (out-of-range entries are reset here). Returns the number
+  /// of lanes; rows [row_base, cur.i) are complete afterwards, row cur.i may be partly in.
+  /// Two passes: (a) the range test, appending without branches; (b) the lane data.
+  std::size_t fill(FillCursor& cur, std::uint32_t row1, batch::PairBatch& b,
+                   LaneIndex& li) const {
+    constexpr std::size_t cap = batch::PairBatch::capacity;
+    const double range = law.range();
+    const double* __restrict px = p.x.data();
+    const double* __restrict py = p.y.data();
+    const double* __restrict pz = p.z.data();
+    const double* __restrict rad = p.radius.data();
+    const std::uint32_t* __restrict partner = nl.partner.data();
+    const std::uint32_t* __restrict offset = nl.offset.data();
+    Vec3* __restrict hist = nl.xi.data();
+    std::uint8_t* __restrict flg = nl.flags.data();
+    [[maybe_unused]] const std::uint8_t* __restrict band = part.band.data();
+    [[maybe_unused]] const std::uint32_t* __restrict defer_slot = part.defer_slot.data();
+    [[maybe_unused]] DeferredContribution* __restrict slots = part.slots.data();
+    std::size_t c = 0;
+    const std::uint32_t base = cur.i;
+    std::uint32_t i = cur.i, e = cur.e, dc = cur.dc;
+    // (a) Whole rows (a row is cut only when it alone exceeds the batch).
+    for (; i < row1 && i - base < batch_rows; ++i) {
+      const std::uint32_t e1 = offset[i + 1];
+      if (c + (e1 - e) > cap && c > 0) break;
+      const double xi_ = px[i], yi = py[i], zi = pz[i], ri = rad[i];
+      const std::uint32_t r = i - base;
+      for (; e < e1 && c < cap; ++e) {
+        const std::uint32_t j = partner[e];
+        const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
+        const double d2 = dx * dx + dy * dy + dz * dz;
+        const double rsum = ri + rad[j];
+        const double reach = rsum + range;
+        const bool out = d2 >= reach * reach;
+        std::uint32_t slot = no_slot;
+        if constexpr (Parallel) {
+          if (band[j]) slot = defer_slot[dc++];
+        }
+        if (out & (flg[e] != 0)) {
+          flg[e] = 0;  // out of range: contact and any bridge are gone
+          hist[e] = Vec3{};
+        }
+        if constexpr (Parallel) {
+          if (out & (slot != no_slot)) slots[slot].active = 0;
+        }
+        li.e[c] = e, li.j[c] = j, li.r[c] = r, li.slot[c] = slot;
+        b.dx[c] = dx, b.dy[c] = dy, b.dz[c] = dz;
+        c += !out;
+      }
+      if (e < e1) break;  // batch full inside a long row
+    }
+    cur = {i, e, dc};
+    // (b) Lane data.
+    const double* __restrict vx = p.vx.data();
+    const double* __restrict vy = p.vy.data();
+    const double* __restrict vz = p.vz.data();
+    const double* __restrict wx = p.wx.data();
+    const double* __restrict wy = p.wy.data();
+    const double* __restrict wz = p.wz.data();
+    const double* __restrict mass = p.mass.data();
+    for (std::size_t k = 0; k < c; ++k) {
+      const std::uint32_t ii = base + li.r[k], j = li.j[k], ee = li.e[k];
+      const double ri = rad[ii], rj = rad[j];
+      b.ri[k] = ri, b.rj[k] = rj, b.mi[k] = mass[ii], b.mj[k] = mass[j];
+      b.dvx[k] = vx[ii] - vx[j], b.dvy[k] = vy[ii] - vy[j], b.dvz[k] = vz[ii] - vz[j];
+      // R_i w_i + R_j w_j, as the scalar `ri * wi + rj * wj`
+      b.wsx[k] = ri * wx[ii] + rj * wx[j];
+      b.wsy[k] = ri * wy[ii] + rj * wy[j];
+      b.wsz[k] = ri * wz[ii] + rj * wz[j];
+      const Vec3 h = hist[ee];
+      b.xix[k] = h.x, b.xiy[k] = h.y, b.xiz[k] = h.z;
+      b.flags[k] = flg[ee];
+    }
+    return c;
+  }
+
+  /// Stage 3: the evaluated lanes in entry order: state written back, own-row sums, and the
+  /// partner's share. Non-interacting lanes carry exact zeros: adding +0 leaves every sum as it
+  /// is (a sum that starts at +0 is never -0), so no lane needs a branch.
+  static void apply(std::size_t n, const batch::PairBatch& __restrict b,
+                    const LaneIndex& __restrict li, RowSum* __restrict acc,
+                    double* __restrict fx, double* __restrict fy, double* __restrict fz,
+                    double* __restrict tx, double* __restrict ty, double* __restrict tz,
+                    Vec3* __restrict hist, std::uint8_t* __restrict flg,
+                    [[maybe_unused]] DeferredContribution* __restrict slots) {
+    for (std::size_t c = 0; c < n; ++c) {
+      const std::uint32_t e = li.e[c], j = li.j[c];
+      RowSum& a = acc[li.r[c]];
+      hist[e] = Vec3{b.xix[c], b.xiy[c], b.xiz[c]};
+      flg[e] = static_cast<std::uint8_t>(b.flags[c]);
+      const double f0 = b.fx[c], f1 = b.fy[c], f2 = b.fz[c];
+      a.f[0] += f0, a.f[1] += f1, a.f[2] += f2;
+      a.t[0] += b.tix[c], a.t[1] += b.tiy[c], a.t[2] += b.tiz[c];
+      if constexpr (Parallel) {
+        if (li.slot[c] != no_slot) {
+          DeferredContribution& s = slots[li.slot[c]];
+          s.active = b.hit[c] != 0;
+          s.f[0] = f0, s.f[1] = f1, s.f[2] = f2;
+          s.t[0] = b.tjx[c], s.t[1] = b.tjy[c], s.t[2] = b.tjz[c];
+          continue;
+        }
+      }
+      fx[j] -= f0, fy[j] -= f1, fz[j] -= f2;
+      tx[j] += b.tjx[c], ty[j] += b.tjy[c], tz[j] += b.tjz[c];
+    }
+  }
+
+  /// rows() for laws with a SIMD form (contact/batch_laws.hpp): the in-range entries of
+  /// consecutive rows are gathered into a batch (stage 1), evaluated lane-parallel (stage 2) and
+  /// applied in entry order (stage 3), which is exactly what rows() does entry by entry. Then the
+  /// batch's complete rows are finished: own sum added (or stored, band rows), walls, kick.
+  void rows_batched(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
+                    std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
+                    std::uint32_t defer0, ChunkStats& st, batch::PairBatch& b,
+                    batch::WallBatch& wb) const {
+    using K = batch::KernelOf<Law>;
+    const batch::LawParams lp = batch::law_params(law, cp);
+    [[maybe_unused]] const std::uint8_t* band = part.band.data();
+    LaneIndex li;
+    for (RowSum& a : li.acc) a = RowSum{};
+    FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
+    std::uint32_t w = wall0, bc = band0;
+    while (cur.i < row1) {
+      const std::uint32_t base = cur.i;
+      const std::size_t nlanes = fill(cur, row1, b, li);
+      if (nlanes > 0) {
+        batch::evaluate<K>(lp, b, nlanes);
+        apply(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(),
+              p.ty.data(), p.tz.data(), nl.xi.data(), nl.flags.data(), part.slots.data());
+      }
+      // Rows [base, cur.i) are complete; row cur.i may have begun (a row longer than a batch).
+      for (std::uint32_t i = base; i < cur.i; ++i) {
+        RowSum& a = li.acc[i - base];
+        bool banded = false;
+        if constexpr (Parallel) banded = bc < band1 && part.band_list[bc] == i;
+        if (banded) {
+          part.own[bc++] = a;
+        } else {
+          p.fx[i] += a.f[0], p.fy[i] += a.f[1], p.fz[i] += a.f[2];
+          p.tx[i] += a.t[0], p.ty[i] += a.t[1], p.tz[i] += a.t[2];
+        }
+        a = RowSum{};
+      }
+      walls_batched(base, cur.i, w, wall1, wb, lp);
+      for (std::uint32_t i = base; i < cur.i; ++i) {
+        if constexpr (Parallel) {
+          if (band[i]) continue;
+        }
+        kick_one(i);
+      }
+      if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
+        li.acc[0] = li.acc[cur.i - base];  // carry the cut row's partial sums
+        li.acc[cur.i - base] = RowSum{};
+      }
+    }
+    st.touching += b.touching;
+    st.sliding += b.sliding;
+    st.bridges += b.bridges;
+    st.bonds += b.bonds;
+    st.active += b.active;
+    st.max_overlap = std::max(st.max_overlap, b.max_overlap);
+    st.wall_touching += wb.touching;
+    st.max_overlap = std::max(st.max_overlap, wb.max_overlap);
+  }
+
+  /// The wall entries of the non-band particles [a, b) (cursor w), batched, in wall-list order:
+  /// what wall() does entry by entry.
+  void walls_batched(std::uint32_t a, std::uint32_t b, std::uint32_t& w, std::uint32_t wall_end,
+                     batch::WallBatch& wb, const batch::LawParams& lp) const {
+    using K = batch::KernelOf<Law>;
+    constexpr std::size_t cap = batch::WallBatch::capacity;
+    const std::uint32_t* __restrict wp = nl.wall_particle.data();
+    const std::uint8_t* __restrict wi = nl.wall_index.data();
+    Vec3* __restrict wxi = nl.wall_xi.data();
+    std::uint8_t* __restrict wfl = nl.wall_flags.data();
+    [[maybe_unused]] const std::uint8_t* band = part.band.data();
+    const double range = law.range();
+    std::uint32_t lane_e[cap], lane_i[cap];
+    while (w < wall_end && wp[w] < a) ++w;
+    while (w < wall_end && wp[w] < b) {
+      std::size_t c = 0;
+      for (; w < wall_end && wp[w] < b && c < cap; ++w) {
+        const std::uint32_t i = wp[w];
+        if constexpr (Parallel) {
+          if (band[i]) continue;  // gather_band does its walls
+        }
+        const Wall& wall_ = walls[wi[w]];
+        const Vec3 pos = p.pos(i);
+        const double ri = p.radius[i];
+        const double dist = wall_.distance(pos);
+        const bool below_top = pos.z <= wall_.top;
+        if (!below_top || dist >= ri + range) {
+          if (wfl[w]) {
+            wfl[w] = 0;
+            wxi[w] = Vec3{};
+          }
+          continue;
+        }
+        const Vec3 n = -wall_.normal;
+        lane_e[c] = w, lane_i[c] = i;
+        wb.nx[c] = n.x, wb.ny[c] = n.y, wb.nz[c] = n.z;
+        wb.delta[c] = ri - dist;
+        wb.ri[c] = ri, wb.mi[c] = p.mass[i];
+        wb.vx[c] = p.vx[i], wb.vy[c] = p.vy[i], wb.vz[c] = p.vz[i];
+        wb.wsx[c] = ri * p.wx[i], wb.wsy[c] = ri * p.wy[i], wb.wsz[c] = ri * p.wz[i];
+        const Vec3 h = wxi[w];
+        wb.xix[c] = h.x, wb.xiy[c] = h.y, wb.xiz[c] = h.z;
+        wb.flags[c] = wfl[w];
+        ++c;
+      }
+      if (c == 0) continue;
+      batch::evaluate<K>(lp, wb, c);
+      for (std::size_t k = 0; k < c; ++k) {
+        const std::uint32_t e = lane_e[k], i = lane_i[k];
+        wxi[e] = Vec3{wb.xix[k], wb.xiy[k], wb.xiz[k]};
+        wfl[e] = static_cast<std::uint8_t>(wb.flags[k]);
+        p.fx[i] += wb.fx[k], p.fy[i] += wb.fy[k], p.fz[i] += wb.fz[k];
+        p.tx[i] += wb.tix[k], p.ty[i] += wb.tiy[k], p.tz[i] += wb.tiz[k];
+      }
+    }
+  }
+
+  /// Rows [row0, row1) with the batched loop when the law has a SIMD form.
+  void run_rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0, std::uint32_t wall1,
+                std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0,
+                ChunkStats& st) const {
+    if constexpr (batch::BatchOf<Law>::supported) {
+      // Zeroed: the tail lanes of a first batch are computed on zeros.
+      auto b = std::make_unique<batch::PairBatch>();
+      auto wb = std::make_unique<batch::WallBatch>();
+      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, st, *b, *wb);
+    } else {
+      rows(row0, row1, wall0, wall1, band0, band1, defer0, st);
+    }
+  }
+
+  /// Band particles of chunk c: deferred contributions in row order, own row, walls, kick.
+  void gather_band(std::size_t c, ChunkStats& st) const {
+    std::uint32_t w = part.wall_begin[c];
+    const std::uint32_t wall_end = part.wall_begin[c + 1];
+    for (std::uint32_t b = part.band_begin[c]; b < part.band_begin[c + 1]; ++b) {
+      const std::uint32_t k = part.band_list[b];
+      double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+      for (std::uint32_t s = part.slot_begin[b]; s < part.slot_begin[b + 1]; ++s) {
+        const DeferredContribution& d = part.slots[s];
+        if (!d.active) continue;
+        // The serial code does fx[j] -= F, tx[j] += r_j arm: the same operations in that order.
+        f0 -= d.f[0], f1 -= d.f[1], f2 -= d.f[2];
+        t0 += d.t[0], t1 += d.t[1], t2 += d.t[2];
+      }
+      const RowSum& o = part.own[b];
+      p.fx[k] = f0 + o.f[0], p.fy[k] = f1 + o.f[1], p.fz[k] = f2 + o.f[2];
+      p.tx[k] = t0 + o.t[0], p.ty[k] = t1 + o.t[1], p.tz[k] = t2 + o.t[2];
+      finish(k, w, wall_end, st);
+    }
+  }
+};
+
+}  // namespace detail
+
+/// Contact forces and torques of the current state into p.fx..p.tz (and, with kick.on, the
+/// second half kick), contact statistics into st. `threads` > 1 uses `part`.
+template <class Law>
+void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& p, NeighborList& nl,
+                            std::span<const Wall> walls, ContactStats& st, ForcePartition& part,
+                            int threads, const detail::KickParams& kick = {}) {
+  const auto n = static_cast<std::uint32_t>(p.size());
+  const auto nw = static_cast<std::uint32_t>(nl.wall_particle.size());
+  part.update(nl, n, threads);
+  std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));
+  if (part.chunks == 1) {
+    const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
+    loop.zero(0, n);
+    loop.run_rows(0, n, 0, nw, 0, 0, 0, cs[0]);
+  } else {
+    const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
+    const int chunks = part.chunks;
+#pragma omp parallel num_threads(chunks)
+    {
+      const int t = thread_index(), nt = team_size();
+      for (int c = t; c < chunks; c += nt) {
+        const auto u = static_cast<std::size_t>(c);
+        loop.zero(part.row_begin[u], part.row_begin[u + 1]);
+        loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
+                  part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
+                  part.defer_begin[u], cs[u]);
+      }
+#pragma omp barrier
+      for (int c = t; c < chunks; c += nt) loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
+    }
+  }
+  ContactStats out;
+  for (const auto& c : cs) {
+    out.touching += c.touching;
+    out.sliding += c.sliding;
+    out.bridges += c.bridges;
+    out.bonds += c.bonds;
+    out.active += c.active;
+    out.wall_touching += c.wall_touching;
+    out.max_overlap = std::max(out.max_overlap, c.max_overlap);
+  }
+  st = out;
 }
 
 /// Calls f with the cohesion policy selected by the run-time settings.

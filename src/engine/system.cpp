@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <numeric>
 
+#include "core/parallel.hpp"
 #include "engine/forces.hpp"
 
 namespace tiltdem {
@@ -46,10 +47,15 @@ void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
   times_.neighbor += seconds_since(t0);
 }
 
-void System::compute_forces() {
+void System::compute_forces(bool kick) {
   const auto t0 = Clock::now();
+  detail::KickParams kp;
+  kp.on = kick;
+  kp.h = 0.5 * dt;
+  kp.g = gravity_;
+  const int t = usable_threads(threads);
   dispatch_law(contact, cohesion, [&](const auto& law) {
-    accumulate_pair_forces(law, contact, particles, neighbors, walls, stats_);
+    accumulate_pair_forces(law, contact, particles, neighbors, walls, stats_, partition_, t, kp);
   });
   times_.forces += seconds_since(t0);
 }
@@ -75,29 +81,90 @@ void System::recompute_forces() {
   compute_forces_frozen();
 }
 
+namespace {
+
+/// First half kick + drift of particles [a, b); returns the largest squared displacement since
+/// the last neighbour build (when `bx` is not null), the quantity NeighborList::needs_rebuild
+/// compares with (skin/2)^2, with the same arithmetic. Compiled for AVX-512, AVX2 and baseline
+/// x86-64 (chosen at load time; element-wise IEEE arithmetic, so the results are the same).
+#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+double kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __restrict x,
+                        double* __restrict y, double* __restrict z, double* __restrict vx,
+                        double* __restrict vy, double* __restrict vz, double* __restrict wx,
+                        double* __restrict wy, double* __restrict wz,
+                        const double* __restrict fx, const double* __restrict fy,
+                        const double* __restrict fz, const double* __restrict tx,
+                        const double* __restrict ty, const double* __restrict tz,
+                        const double* __restrict inv_mass, const double* __restrict inv_inertia,
+                        const double* __restrict bx, const double* __restrict by,
+                        const double* __restrict bz) {
+  const double h = 0.5 * dt;
+  for (std::size_t i = a; i < b; ++i) {
+    const double im = inv_mass[i], ii = inv_inertia[i];
+    vx[i] += h * (fx[i] * im + g.x);
+    vy[i] += h * (fy[i] * im + g.y);
+    vz[i] += h * (fz[i] * im + g.z);
+    wx[i] += h * tx[i] * ii;
+    wy[i] += h * ty[i] * ii;
+    wz[i] += h * tz[i] * ii;
+    x[i] += dt * vx[i];
+    y[i] += dt * vy[i];
+    z[i] += dt * vz[i];
+  }
+  double m = 0.0;
+  if (bx != nullptr) {
+    for (std::size_t i = a; i < b; ++i) {
+      const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
+      const double d2 = dx * dx + dy * dy + dz * dz;
+      m = (m < d2) ? d2 : m;  // std::max(m, d2)
+    }
+  }
+  return m;
+}
+
+double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
+                  const double* bx, const double* by, const double* bz) {
+  return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(),
+                          p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(),
+                          p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(),
+                          p.tz.data(), p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz);
+}
+
+}  // namespace
+
 void System::step(const Vec3& gravity_next) {
   auto t0 = Clock::now();
   Particles& p = particles;
   const std::size_t n = p.size();
-  const double h = 0.5 * dt;
   const Vec3 g = gravity_;
-  // First half kick + drift.
-  for (std::size_t i = 0; i < n; ++i) {
-    const double im = p.inv_mass[i], ii = p.inv_inertia[i];
-    p.vx[i] += h * (p.fx[i] * im + g.x);
-    p.vy[i] += h * (p.fy[i] * im + g.y);
-    p.vz[i] += h * (p.fz[i] * im + g.z);
-    p.wx[i] += h * p.tx[i] * ii;
-    p.wy[i] += h * p.ty[i] * ii;
-    p.wz[i] += h * p.tz[i] * ii;
-    p.x[i] += dt * p.vx[i];
-    p.y[i] += dt * p.vy[i];
-    p.z[i] += dt * p.vz[i];
+  const bool track = neighbors.bx.size() == n && neighbors.built_size() == n;
+  const double* bx = track ? neighbors.bx.data() : nullptr;
+  const double* by = track ? neighbors.by.data() : nullptr;
+  const double* bz = track ? neighbors.bz.data() : nullptr;
+  // First half kick + drift, and the largest displacement since the last build.
+  double max_d2 = 0.0;
+  const int t = usable_threads(threads);
+  if (t == 1 || n < 64) {
+    max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz);
+  } else {
+    std::vector<double> part(static_cast<std::size_t>(t), 0.0);
+    const std::vector<std::size_t> r = even_split(n, t);
+#pragma omp parallel num_threads(t)
+    {
+      const int k = thread_index(), nt = team_size();
+      for (int c = k; c < t; c += nt) {
+        const auto u = static_cast<std::size_t>(c);
+        part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz);
+      }
+    }
+    for (const double v : part) max_d2 = std::max(max_d2, v);
   }
   times_.integrate += seconds_since(t0);
 
   sync_interaction_range();
-  if (neighbors.needs_rebuild(particles)) {
+  if (neighbors.needs_rebuild(n, max_d2)) {
     ++rebuilds_since_sort_;
     if (sort_interval > 0 && rebuilds_since_sort_ >= static_cast<std::uint64_t>(sort_interval)) {
       sort_spatially();  // rebuilds with remap
@@ -106,24 +173,12 @@ void System::step(const Vec3& gravity_next) {
     }
   }
 
+  // Forces of the new positions, and the second half kick with the gravity of the new time.
   contact.dt = dt;
-  compute_forces();
-
-  t0 = Clock::now();
   gravity_ = gravity_next;
-  const Vec3 g2 = gravity_;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double im = p.inv_mass[i], ii = p.inv_inertia[i];
-    p.vx[i] += h * (p.fx[i] * im + g2.x);
-    p.vy[i] += h * (p.fy[i] * im + g2.y);
-    p.vz[i] += h * (p.fz[i] * im + g2.z);
-    p.wx[i] += h * p.tx[i] * ii;
-    p.wy[i] += h * p.ty[i] * ii;
-    p.wz[i] += h * p.tz[i] * ii;
-  }
+  compute_forces(true);
   time += dt;
   ++step_count;
-  times_.integrate += seconds_since(t0);
 }
 
 void System::sort_spatially() {

@@ -12,6 +12,7 @@
 #include "contact/contact_params.hpp"
 #include "core/particles.hpp"
 #include "core/vec3.hpp"
+#include "engine/force_partition.hpp"
 #include "geometry/walls.hpp"
 #include "neighbor/neighbor_list.hpp"
 
@@ -47,6 +48,9 @@ class System {
   double time = 0.0;
   std::uint64_t step_count = 0;
   int sort_interval = 20;  // rebuilds between spatial re-sorts (0: never re-sort)
+  /// OpenMP threads for the step loop and neighbour builds. Results are bitwise the same for
+  /// any value (docs/performance.md); 1 without OpenMP.
+  int threads = 1;
 
   /// Prepares lists and initial forces; call after filling particles/walls/contact/dt.
   void initialize(const Vec3& gravity);
@@ -82,7 +86,9 @@ class System {
   double law_range() const;
 
  private:
-  void compute_forces();
+  /// Contact forces of the current state; with `kick`, also the second half kick with
+  /// gravity_ (done per particle inside the force loop).
+  void compute_forces(bool kick = false);
   /// Forces of the current state without advancing the contact history (state restored).
   void compute_forces_frozen();
   /// Sets neighbors.range from the law; invalidates the list when it changes.
@@ -92,6 +98,7 @@ class System {
   ContactStats stats_;
   PhaseTimes times_;
   std::uint64_t rebuilds_since_sort_ = 0;
+  ForcePartition partition_;  // threading layout of the force loop
 };
 
 }  // namespace tiltdem

@@ -216,6 +216,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   by = p.y;
   bz = p.z;
   built_n_ = n;
+  ++generation_;
   ++stats.builds;
   (void)carried;
 }

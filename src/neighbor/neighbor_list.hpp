@@ -56,6 +56,14 @@ class NeighborList {
   bool needs_rebuild(const Particles& p) const {
     return built_n_ != p.size() || max_displacement2(p) > 0.25 * skin * skin;
   }
+  /// The same decision from a displacement the caller computed (System::step does it in the
+  /// drift loop): n particles, largest squared displacement since the last build.
+  bool needs_rebuild(std::size_t n, double max_disp2) const {
+    return built_n_ != n || max_disp2 > 0.25 * skin * skin;
+  }
+  /// Counts builds (also those of restore); users of the entry layout compare it to know when
+  /// the list changed.
+  std::uint64_t generation() const { return generation_; }
   void invalidate() { built_n_ = static_cast<std::size_t>(-1); }
 
   /// Persistent state of one pair, for checkpoints: slots (i < j, or i and the wall index).
@@ -81,6 +89,7 @@ class NeighborList {
 
  private:
   std::size_t built_n_ = static_cast<std::size_t>(-1);
+  std::uint64_t generation_ = 0;
   // Scratch, kept to avoid reallocation.
   std::vector<std::uint32_t> cell_start_, cell_items_, row_;
 };

@@ -1,0 +1,75 @@
+#include "engine/force_partition.hpp"
+
+#include <algorithm>
+#include <cstddef>
+
+namespace tiltdem {
+
+void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int threads) {
+  if (generation == nl.generation() && n == n_particles && requested == threads) return;
+  generation = nl.generation();
+  n = n_particles;
+  requested = threads;
+  // Small systems: fewer chunks (at least 16 rows each); the results do not depend on it.
+  const auto most = static_cast<std::size_t>(threads < 1 ? 1 : threads);
+  chunks = static_cast<int>(std::clamp<std::size_t>(n / 16, 1, most));
+  if (nl.offset.size() != n + 1) chunks = 1;  // no list for these particles
+  band.clear(), band_list.clear(), slot_begin.clear(), defer_slot.clear();
+  slots.clear(), own.clear();
+  if (chunks <= 1) {
+    chunks = 1;
+    return;
+  }
+  const std::uint32_t* off = nl.offset.data();
+  const std::uint32_t* partner = nl.partner.data();
+  const auto C = static_cast<std::size_t>(chunks);
+  // Chunk boundaries balance entries + rows.
+  row_begin.assign(C + 1, 0);
+  const double total = static_cast<double>(off[n]) + static_cast<double>(n);
+  std::size_t i = 0;
+  for (std::size_t c = 1; c < C; ++c) {
+    const double target = total * static_cast<double>(c) / static_cast<double>(C);
+    while (i < n && static_cast<double>(off[i]) + static_cast<double>(i) < target) ++i;
+    row_begin[c] = static_cast<std::uint32_t>(i);
+  }
+  row_begin[C] = static_cast<std::uint32_t>(n);
+  wall_begin.assign(C + 1, 0);
+  for (std::size_t c = 0; c <= C; ++c)
+    wall_begin[c] = static_cast<std::uint32_t>(
+        std::lower_bound(nl.wall_particle.begin(), nl.wall_particle.end(), row_begin[c]) -
+        nl.wall_particle.begin());
+  // Band particles: partners of rows of an earlier chunk.
+  band.assign(n, 0);
+  for (std::size_t c = 0; c + 1 < C; ++c)
+    for (std::uint32_t r = row_begin[c]; r < row_begin[c + 1]; ++r)
+      for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
+        if (partner[e] >= row_begin[c + 1]) band[partner[e]] = 1;
+  for (std::uint32_t k = 0; k < n; ++k)
+    if (band[k]) band_list.push_back(k);
+  band_begin.assign(C + 1, 0);
+  for (std::size_t c = 0; c <= C; ++c)
+    band_begin[c] = static_cast<std::uint32_t>(
+        std::lower_bound(band_list.begin(), band_list.end(), row_begin[c]) - band_list.begin());
+  // Slots: every entry whose partner is a band particle, grouped by partner in row order.
+  auto band_index = [&](std::uint32_t k) {
+    return static_cast<std::size_t>(std::lower_bound(band_list.begin(), band_list.end(), k) -
+                                    band_list.begin());
+  };
+  slot_begin.assign(band_list.size() + 1, 0);
+  for (std::uint32_t e = 0; e < off[n]; ++e)
+    if (band[partner[e]]) ++slot_begin[band_index(partner[e]) + 1];
+  for (std::size_t b = 0; b < band_list.size(); ++b) slot_begin[b + 1] += slot_begin[b];
+  std::vector<std::uint32_t> fill(slot_begin.begin(), slot_begin.end() - 1);
+  defer_begin.assign(C + 1, 0);
+  std::size_t c = 0;
+  for (std::uint32_t r = 0; r < n; ++r) {
+    while (c < C && row_begin[c] == r) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
+    for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
+      if (band[partner[e]]) defer_slot.push_back(fill[band_index(partner[e])]++);
+  }
+  while (c <= C) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
+  slots.resize(slot_begin.back());
+  own.resize(band_list.size());
+}
+
+}  // namespace tiltdem

@@ -1,0 +1,46 @@
+#pragma once
+/// \file How the force loop is split over threads (engine/forces.hpp, docs/performance.md).
+#include <cstdint>
+#include <vector>
+
+#include "neighbor/neighbor_list.hpp"
+
+namespace tiltdem {
+
+/// A contribution to a band particle, stored by the row that computed it.
+struct DeferredContribution {
+  double f[3];  // the pair force on i (j receives -f)
+  double t[3];  // torque on j: r_j * arm
+  std::uint8_t active;
+};
+
+/// Own-row sums of a band particle.
+struct RowSum {
+  double f[3], t[3];
+};
+
+/// Rows are split into `chunks` contiguous ranges, one per thread. A particle that is the partner
+/// of a row of an earlier chunk is a band particle: every contribution to it is stored in a slot
+/// (in row order) and gathered after the other chunks' rows are done.
+struct ForcePartition {
+  std::uint64_t generation = ~std::uint64_t{0};
+  std::size_t n = 0;
+  int requested = 0;
+  int chunks = 1;                          // 1: serial path (nothing below is used)
+  std::vector<std::uint32_t> row_begin;    // chunks + 1 (rows = particles)
+  std::vector<std::uint32_t> wall_begin;   // chunks + 1, into the wall list
+  std::vector<std::uint32_t> band_begin;   // chunks + 1, into band_list
+  std::vector<std::uint32_t> defer_begin;  // chunks + 1, into defer_slot
+  std::vector<std::uint8_t> band;          // per particle: 1 for a band particle
+  std::vector<std::uint32_t> band_list;    // band particles, ascending
+  std::vector<std::uint32_t> slot_begin;   // band_list.size() + 1: slots of each band particle
+  std::vector<std::uint32_t> defer_slot;   // per deferred entry, in entry order: its slot
+  std::vector<DeferredContribution> slots;
+  std::vector<RowSum> own;  // per band particle
+
+  /// Recomputes the layout when the list was rebuilt (generation), the particle count or the
+  /// thread count changed.
+  void update(const NeighborList& nl, std::size_t n_particles, int threads);
+};
+
+}  // namespace tiltdem
