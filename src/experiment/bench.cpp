@@ -34,6 +34,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
   cfg.validate();
   const Model model = build_model(cfg);
   System sys = make_system(model, static_cast<int>(cfg.integer("neighbor.sort_interval")));
+  sys.threads = std::max(1, opt.threads);
   BenchResult r;
   const auto t_prep = Clock::now();
   bool loaded = false;

@@ -325,6 +325,7 @@ class Experiment {
   Experiment(const Config& cfg, const RunOptions& opt)
       : cfg_(cfg), opt_(opt), model_(build_model(cfg)) {
     sys_ = make_system(model_, static_cast<int>(cfg.integer("neighbor.sort_interval")));
+    sys_.threads = std::max(1, opt.threads);
     const double v1 = cfg.num("measure.v1");
     det_cfg_ = DetectorConfig::from_v1(v1, cfg.num("measure.stop_duration"));
     det_cfg_.v_on = cfg.num("measure.onset_velocity_factor") * v1;
