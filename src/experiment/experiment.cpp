@@ -122,7 +122,11 @@ void test_interrupt_hook(std::uint64_t step) {
     const char* v = std::getenv("TILTDEM_TEST_INTERRUPT_AT_STEP");
     return v ? std::atoll(v) : -1LL;
   }();
-  if (at >= 0 && step >= static_cast<std::uint64_t>(at)) request_interrupt(SIGINT);
+  static const int sig = [] {
+    const char* v = std::getenv("TILTDEM_TEST_INTERRUPT_SIGNAL");  // default SIGINT
+    return v && std::atoi(v) == SIGTERM ? SIGTERM : SIGINT;
+  }();
+  if (at >= 0 && step >= static_cast<std::uint64_t>(at)) request_interrupt(sig);
 }
 
 /// A settle that blows up (dt too large for the stiffness) stops here with a diagnosis instead of
@@ -486,6 +490,8 @@ void Experiment::start_fresh() {
     load_packing(opt_.packing_path, model_, sys_);
     log(fmt::format("packing: {} spheres from {}", sys_.particles.size(), opt_.packing_path));
     packing_metrics(model_, sys_, prep_.phi_after, prep_.coordination);
+    log(fmt::format("packing: bulk phi {:.4f}, coordination {:.3f}", prep_.phi_after,
+                    prep_.coordination));
     prep_.n = sys_.particles.size();
     humidify_packing(
         cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
