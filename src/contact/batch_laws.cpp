@@ -96,8 +96,8 @@ struct Tangent {
   V ftx, fty, ftz;
   M sliding;
 
-  TILTDEM_AI Tangent(const LawParams& p, V& xix, V& xiy, V& xiz, V nx, V ny, V nz, V vtx,
-                     V vty, V vtz, V bt, V f_crit) {
+  TILTDEM_AI Tangent(const LawParams& p, V& xix, V& xiy, V& xiz, V nx, V ny, V nz, V vtx, V vty,
+                     V vtz, V bt, V f_crit) {
     const V zero = bc<W>(0.0);
     if constexpr (TK == TangentialKind::none) {
       // CoulombNoHistory::force
@@ -120,7 +120,7 @@ struct Tangent {
         const V xn = xix * nx + xiy * ny + xiz * nz;  // dot(xi, n)
         const M rot = vabs<W>(xn) * p.kt > bc<W>(1e-10) * f_crit;
         if (any<W>(rot)) {
-          const V mag2 = xix * xix + xiy * xiy + xiz * xiz;  // norm2(xi)
+          const V mag2 = xix * xix + xiy * xiy + xiz * xiz;                    // norm2(xi)
           const V px = xix - nx * xn, py = xiy - ny * xn, pz = xiz - nz * xn;  // xi -= xn * n
           const V p2 = px * px + py * py + pz * pz;
           const V s = sel<W>(p2 > zero, vsqrt<W>(mag2 / p2), zero);
@@ -268,9 +268,9 @@ TILTDEM_AI void lanes(const LawParams& p, B& b, std::size_t k, std::size_t n, Co
   const V vn = vcx * nx + vcy * ny + vcz * nz;  // dot(vc, n)
   const V vtx = vcx - nx * vn, vty = vcy - ny * vn, vtz = vcz - nz * vn;
   const V bn = p.damping_factor * vsqrt<W>(m_eff);  // cp.bn(m_eff)
-  const V fn_raw = p.kn * delta + bn * vn;           // normal_force
+  const V fn_raw = p.kn * delta + bn * vn;          // normal_force
   const V fn = p.tension_cut ? vmax0<W>(fn_raw) : fn_raw;
-  V f_crit;  // cohesion_hooks::tangential_cap
+  V f_crit;             // cohesion_hooks::tangential_cap
   if constexpr (Cap) {  // (the capillary policy's hook, also for walls without bridges)
     switch (p.coulomb_normal) {
       case CoulombNormal::total:
@@ -419,15 +419,15 @@ void evaluate(const LawParams& p, WallBatch& b, std::size_t n) {
   run_width<K>(native_width(), p, b, n);
 }
 
-#define TILTDEM_KERNEL(kind, cap)                                                        \
-  template void evaluate<Kernel<TangentialKind::kind, cap>>(const LawParams&, PairBatch&, \
-                                                            std::size_t);                 \
-  template bool evaluate_width<Kernel<TangentialKind::kind, cap>>(                        \
-      int, const LawParams&, PairBatch&, std::size_t);                                    \
-  template void evaluate<Kernel<TangentialKind::kind, cap>>(const LawParams&, WallBatch&, \
-                                                            std::size_t);                 \
-  template bool evaluate_width<Kernel<TangentialKind::kind, cap>>(                        \
-      int, const LawParams&, WallBatch&, std::size_t);
+#define TILTDEM_KERNEL(kind, cap)                                                           \
+  template void evaluate<Kernel<TangentialKind::kind, cap>>(const LawParams&, PairBatch&,   \
+                                                            std::size_t);                   \
+  template bool evaluate_width<Kernel<TangentialKind::kind, cap>>(int, const LawParams&,    \
+                                                                  PairBatch&, std::size_t); \
+  template void evaluate<Kernel<TangentialKind::kind, cap>>(const LawParams&, WallBatch&,   \
+                                                            std::size_t);                   \
+  template bool evaluate_width<Kernel<TangentialKind::kind, cap>>(int, const LawParams&,    \
+                                                                  WallBatch&, std::size_t);
 TILTDEM_KERNEL(rescale_lammps, false)
 TILTDEM_KERNEL(rescale_liggghts, false)
 TILTDEM_KERNEL(project_lammps, false)

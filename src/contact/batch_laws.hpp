@@ -82,7 +82,13 @@ struct LawParams {
 };
 
 /// Which tangential policy (compile time).
-enum class TangentialKind { rescale_lammps, rescale_liggghts, project_lammps, project_liggghts, none };
+enum class TangentialKind {
+  rescale_lammps,
+  rescale_liggghts,
+  project_lammps,
+  project_liggghts,
+  none
+};
 template <class T>
 struct TangentialTraits {
   static constexpr bool supported = false;
@@ -131,8 +137,7 @@ struct BatchOf {
 };
 template <class T, class C>
 struct BatchOf<PairLaw<T, C>> {
-  static constexpr bool supported =
-      TangentialTraits<T>::supported && CohesionTraits<C>::supported;
+  static constexpr bool supported = TangentialTraits<T>::supported && CohesionTraits<C>::supported;
 };
 
 /// The kernel tag of a supported law.

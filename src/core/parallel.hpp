@@ -44,7 +44,8 @@ inline int usable_threads(int requested) {
 inline std::vector<std::size_t> even_split(std::size_t n, int parts) {
   std::vector<std::size_t> b(static_cast<std::size_t>(parts) + 1);
   for (int k = 0; k <= parts; ++k)
-    b[static_cast<std::size_t>(k)] = n * static_cast<std::size_t>(k) / static_cast<std::size_t>(parts);
+    b[static_cast<std::size_t>(k)] =
+        n * static_cast<std::size_t>(k) / static_cast<std::size_t>(parts);
   return b;
 }
 

@@ -63,7 +63,8 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   defer_begin.assign(C + 1, 0);
   std::size_t c = 0;
   for (std::uint32_t r = 0; r < n; ++r) {
-    while (c < C && row_begin[c] == r) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
+    while (c < C && row_begin[c] == r)
+      defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
     for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
       if (band[partner[e]]) defer_slot.push_back(fill[band_index(partner[e])]++);
   }

@@ -65,11 +65,13 @@ struct PairLoop {
 
   void zero(std::size_t a, std::size_t b) const {
     for (auto* v : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz})
-      std::fill(v->begin() + static_cast<std::ptrdiff_t>(a), v->begin() + static_cast<std::ptrdiff_t>(b), 0.0);
+      std::fill(v->begin() + static_cast<std::ptrdiff_t>(a),
+                v->begin() + static_cast<std::ptrdiff_t>(b), 0.0);
   }
 
   /// Wall entry e (particle i): the same laws with R_j -> infinity and m_eff = m_i.
-  [[gnu::flatten, gnu::noinline]] void wall(std::uint32_t e, std::uint32_t i, ChunkStats& st) const {
+  [[gnu::flatten, gnu::noinline]] void wall(std::uint32_t e, std::uint32_t i,
+                                            ChunkStats& st) const {
     const double range = law.range();
     const Wall& w = walls[nl.wall_index[e]];
     const Vec3 pos = p.pos(i);
@@ -123,8 +125,9 @@ struct PairLoop {
   }
 
   // flatten: the law (evaluate, tangential force, hooks) is inlined into the loop.
-  [[gnu::flatten]] void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0, std::uint32_t wall1,
-            std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0, ChunkStats& st) const {
+  [[gnu::flatten]] void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
+                             std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
+                             std::uint32_t defer0, ChunkStats& st) const {
     const double range = law.range();
     double* __restrict fx = p.fx.data();
     double* __restrict fy = p.fy.data();
@@ -252,8 +255,7 @@ struct PairLoop {
   /// batch_rows rows, or the rows end (out-of-range entries are reset here). Returns the number
   /// of lanes; rows [row_base, cur.i) are complete afterwards, row cur.i may be partly in.
   /// Two passes: (a) the range test, appending without branches; (b) the lane data.
-  std::size_t fill(FillCursor& cur, std::uint32_t row1, batch::PairBatch& b,
-                   LaneIndex& li) const {
+  std::size_t fill(FillCursor& cur, std::uint32_t row1, batch::PairBatch& b, LaneIndex& li) const {
     constexpr std::size_t cap = batch::PairBatch::capacity;
     const double range = law.range();
     const double* __restrict px = p.x.data();
@@ -329,10 +331,10 @@ struct PairLoop {
   /// partner's share. Non-interacting lanes carry exact zeros: adding +0 leaves every sum as it
   /// is (a sum that starts at +0 is never -0), so no lane needs a branch.
   static void apply(std::size_t n, const batch::PairBatch& __restrict b,
-                    const LaneIndex& __restrict li, RowSum* __restrict acc,
-                    double* __restrict fx, double* __restrict fy, double* __restrict fz,
-                    double* __restrict tx, double* __restrict ty, double* __restrict tz,
-                    Vec3* __restrict hist, std::uint8_t* __restrict flg,
+                    const LaneIndex& __restrict li, RowSum* __restrict acc, double* __restrict fx,
+                    double* __restrict fy, double* __restrict fz, double* __restrict tx,
+                    double* __restrict ty, double* __restrict tz, Vec3* __restrict hist,
+                    std::uint8_t* __restrict flg,
                     [[maybe_unused]] DeferredContribution* __restrict slots) {
     for (std::size_t c = 0; c < n; ++c) {
       const std::uint32_t e = li.e[c], j = li.j[c];
@@ -533,11 +535,12 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
         const auto u = static_cast<std::size_t>(c);
         loop.zero(part.row_begin[u], part.row_begin[u + 1]);
         loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
-                  part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
-                  part.defer_begin[u], cs[u]);
+                      part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
+                      part.defer_begin[u], cs[u]);
       }
 #pragma omp barrier
-      for (int c = t; c < chunks; c += nt) loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
+      for (int c = t; c < chunks; c += nt)
+        loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
     }
   }
   ContactStats out;

@@ -90,16 +90,16 @@ namespace {
 #if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
-double kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __restrict x,
-                        double* __restrict y, double* __restrict z, double* __restrict vx,
-                        double* __restrict vy, double* __restrict vz, double* __restrict wx,
-                        double* __restrict wy, double* __restrict wz,
-                        const double* __restrict fx, const double* __restrict fy,
-                        const double* __restrict fz, const double* __restrict tx,
-                        const double* __restrict ty, const double* __restrict tz,
-                        const double* __restrict inv_mass, const double* __restrict inv_inertia,
-                        const double* __restrict bx, const double* __restrict by,
-                        const double* __restrict bz) {
+double
+kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __restrict x,
+                 double* __restrict y, double* __restrict z, double* __restrict vx,
+                 double* __restrict vy, double* __restrict vz, double* __restrict wx,
+                 double* __restrict wy, double* __restrict wz, const double* __restrict fx,
+                 const double* __restrict fy, const double* __restrict fz,
+                 const double* __restrict tx, const double* __restrict ty,
+                 const double* __restrict tz, const double* __restrict inv_mass,
+                 const double* __restrict inv_inertia, const double* __restrict bx,
+                 const double* __restrict by, const double* __restrict bz) {
   const double h = 0.5 * dt;
   for (std::size_t i = a; i < b; ++i) {
     const double im = inv_mass[i], ii = inv_inertia[i];
@@ -126,10 +126,10 @@ double kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double*
 
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
                   const double* bx, const double* by, const double* bz) {
-  return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(),
-                          p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(),
-                          p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(),
-                          p.tz.data(), p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz);
+  return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
+                          p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
+                          p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
+                          p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz);
 }
 
 }  // namespace

@@ -188,10 +188,10 @@ TEST(Resume, sigterm_twice_then_resume_from_config_toml_gives_the_uninterrupted_
   // progress line shows it is stepping.
   // The resumed run is too short to catch with a real signal on an idle machine: the test hook
   // delivers the second SIGTERM at a step well inside the remaining tilt.
-  const ProcessResult second = run_tiltdem(
-      {"run", resolved, "-o", out.string(), "--resume"}, {},
-      {"TILTDEM_TEST_INTERRUPT_AT_STEP=" + std::to_string(c1.step + 3000),
-       "TILTDEM_TEST_INTERRUPT_SIGNAL=" + std::to_string(SIGTERM)});
+  const ProcessResult second =
+      run_tiltdem({"run", resolved, "-o", out.string(), "--resume"}, {},
+                  {"TILTDEM_TEST_INTERRUPT_AT_STEP=" + std::to_string(c1.step + 3000),
+                   "TILTDEM_TEST_INTERRUPT_SIGNAL=" + std::to_string(SIGTERM)});
   ASSERT_EQ(second.exit_code, 143) << second.describe();
   const Checkpoint c2 = read_checkpoint(out);
   EXPECT_EQ(c2.phase, 2);
