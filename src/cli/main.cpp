@@ -131,6 +131,12 @@ int main(int argc, char** argv) {
   bench->add_option("--packing-cache", bopt.packing_cache,
                     "reuse the settled packing from this file (written if missing)");
   bench->add_option("--seed", bopt.seed, "deposition seed");
+  bench->add_option("--tile", bopt.tile,
+                    "build N from tile x tile copies of a settled N/tile^2 packing (the cache "
+                    "holds that one), e.g. --n 1024000 --tile 8")
+      ->check(CLI::PositiveNumber);
+  bench->add_option("--tilt", bopt.tilt,
+                    "tilt gravity by this angle [deg] during the timed steps (motion, rebuilds)");
 
   std::string export_out;
   auto* exp = app.add_subcommand("export", "export a packing to other programs");
@@ -198,10 +204,14 @@ int main(int argc, char** argv) {
                   100 * r.times.neighbor / total, 100 * r.times.integrate / total,
                   100 * r.times.other / total);
       std::printf("  %.2f contacts per particle, %llu rebuilds, %llu missed contacts, "
-                  "threads %d, model %s\n",
+                  "threads %d, model %s",
                   r.contacts_per_particle, static_cast<unsigned long long>(r.rebuilds),
                   static_cast<unsigned long long>(r.missed_contacts), bopt.threads,
                   bopt.model.c_str());
+      if (bopt.model == "capillary")
+        std::printf(", %llu bridges", static_cast<unsigned long long>(r.bridges));
+      std::printf("\n  peak RSS %.1f MB, %.0f bytes per particle\n", r.peak_rss_bytes / 1e6,
+                  r.peak_rss_bytes / static_cast<double>(r.n));
       return 0;
     }
     if (*exp) {

@@ -43,11 +43,14 @@ struct ChunkStats {
   double max_overlap = 0.0;
 };
 
-/// Second half kick of velocity Verlet, done inside the force loop when `on`.
+/// Second half kick of velocity Verlet, done inside the force loop when `on`. With `freeze`,
+/// the tangential springs of pairs that touch after the evaluation keep their previous value
+/// (System::compute_forces_frozen: forces of the current state, no step taken).
 struct KickParams {
   bool on = false;
   double h = 0.0;  // dt / 2
   Vec3 g{};
+  bool freeze = false;
 };
 
 /// The force loop over rows [row0, row1) and their walls. `Parallel`: rows of one chunk of a
@@ -93,7 +96,10 @@ struct PairLoop {
     k.r_h = 2.0 * ri;
     k.mu = cp.mu_wall;
     PairForce out;
-    if (!law.evaluate(cp, k, nl.wall_xi[e], nl.wall_flags[e], out)) return;
+    const Vec3 before = nl.wall_xi[e];
+    const bool hit = law.evaluate(cp, k, nl.wall_xi[e], nl.wall_flags[e], out);
+    if (kick.freeze && (nl.wall_flags[e] & pair_flag::touching)) nl.wall_xi[e] = before;
+    if (!hit) return;
     st.wall_touching += (nl.wall_flags[e] & pair_flag::touching) != 0;
     st.max_overlap = std::max(st.max_overlap, k.delta);
     p.fx[i] += out.force.x, p.fy[i] += out.force.y, p.fz[i] += out.force.z;
@@ -188,7 +194,9 @@ struct PairLoop {
           k.r_j = rj;
           k.r_h = 2.0 * ri * rj / rsum;
           k.mu = cp.mu;
+          const Vec3 before = hist[e];
           hit = law.evaluate(cp, k, hist[e], flg[e], out);
+          if (kick.freeze && (flg[e] & pair_flag::touching)) hist[e] = before;
         }
         if constexpr (Parallel) {
           if (band[j]) {
@@ -333,12 +341,13 @@ struct PairLoop {
                     double* __restrict fx, double* __restrict fy, double* __restrict fz,
                     double* __restrict tx, double* __restrict ty, double* __restrict tz,
                     Vec3* __restrict hist, std::uint8_t* __restrict flg,
-                    [[maybe_unused]] DeferredContribution* __restrict slots) {
+                    [[maybe_unused]] DeferredContribution* __restrict slots, bool freeze) {
     for (std::size_t c = 0; c < n; ++c) {
       const std::uint32_t e = li.e[c], j = li.j[c];
       RowSum& a = acc[li.r[c]];
-      hist[e] = Vec3{b.xix[c], b.xiy[c], b.xiz[c]};
-      flg[e] = static_cast<std::uint8_t>(b.flags[c]);
+      const auto fl = static_cast<std::uint8_t>(b.flags[c]);
+      if (!(freeze && (fl & pair_flag::touching))) hist[e] = Vec3{b.xix[c], b.xiy[c], b.xiz[c]};
+      flg[e] = fl;
       const double f0 = b.fx[c], f1 = b.fy[c], f2 = b.fz[c];
       a.f[0] += f0, a.f[1] += f1, a.f[2] += f2;
       a.t[0] += b.tix[c], a.t[1] += b.tiy[c], a.t[2] += b.tiz[c];
@@ -377,7 +386,8 @@ struct PairLoop {
       if (nlanes > 0) {
         batch::evaluate<K>(lp, b, nlanes);
         apply(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(),
-              p.ty.data(), p.tz.data(), nl.xi.data(), nl.flags.data(), part.slots.data());
+              p.ty.data(), p.tz.data(), nl.xi.data(), nl.flags.data(), part.slots.data(),
+              kick.freeze);
       }
       // Rows [base, cur.i) are complete; row cur.i may have begun (a row longer than a batch).
       for (std::uint32_t i = base; i < cur.i; ++i) {
@@ -463,8 +473,10 @@ struct PairLoop {
       batch::evaluate<K>(lp, wb, c);
       for (std::size_t k = 0; k < c; ++k) {
         const std::uint32_t e = lane_e[k], i = lane_i[k];
-        wxi[e] = Vec3{wb.xix[k], wb.xiy[k], wb.xiz[k]};
-        wfl[e] = static_cast<std::uint8_t>(wb.flags[k]);
+        const auto fl = static_cast<std::uint8_t>(wb.flags[k]);
+        if (!(kick.freeze && (fl & pair_flag::touching)))
+          wxi[e] = Vec3{wb.xix[k], wb.xiy[k], wb.xiz[k]};
+        wfl[e] = fl;
         p.fx[i] += wb.fx[k], p.fy[i] += wb.fy[k], p.fz[i] += wb.fz[k];
         p.tx[i] += wb.tix[k], p.ty[i] += wb.tiy[k], p.tz[i] += wb.tiz[k];
       }

@@ -47,10 +47,11 @@ void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
   times_.neighbor += seconds_since(t0);
 }
 
-void System::compute_forces(bool kick) {
+void System::compute_forces(bool kick, bool freeze) {
   const auto t0 = Clock::now();
   detail::KickParams kp;
   kp.on = kick;
+  kp.freeze = freeze;
   kp.h = 0.5 * dt;
   kp.g = gravity_;
   const int t = usable_threads(threads);
@@ -63,16 +64,13 @@ void System::compute_forces(bool kick) {
 void System::compute_forces_frozen() {
   // Evaluating the laws advances the tangential springs (xi += v_t dt, re-capping of sliding
   // contacts); that belongs to a step. Here the forces of the current state are wanted: evaluate
-  // with no increment and put the springs back. Flags (touching, bridges, bonds) do follow the
-  // current configuration: a bridge stretched past its range by an edit ruptures.
-  const std::vector<Vec3> xi = neighbors.xi, wall_xi = neighbors.wall_xi;
+  // with no increment, and the springs of the pairs that touch keep their value (the force loop
+  // puts them back entry by entry, without a copy of all springs). Flags (touching, bridges,
+  // bonds) do follow the current configuration: a bridge stretched past its range by an edit
+  // ruptures.
   contact.dt = 0.0;
-  compute_forces();
+  compute_forces(false, true);
   contact.dt = dt;
-  for (std::size_t e = 0; e < xi.size(); ++e)
-    if (neighbors.flags[e] & pair_flag::touching) neighbors.xi[e] = xi[e];
-  for (std::size_t e = 0; e < wall_xi.size(); ++e)
-    if (neighbors.wall_flags[e] & pair_flag::touching) neighbors.wall_xi[e] = wall_xi[e];
 }
 
 void System::recompute_forces() {

@@ -12,7 +12,9 @@ struct BenchOptions {
   std::size_t n = 16000;
   std::uint64_t steps = 2000;
   int threads = 1;
-  std::string model = "dry";   // dry | capillary
+  std::string model = "dry";   // dry | capillary (model A, default parameters, humidified)
+  int tile = 1;                // N = tile^2 copies of a settled N/tile^2 packing side by side
+  double tilt = 0.0;           // gravity tilted by this angle [deg] (0: the packing stays at rest)
   std::string export_dir;      // write packing.data + in.contact for the LAMMPS comparison
   std::string packing_cache;   // reuse/keep the settled packing here ("" = none)
   std::uint64_t seed = 1;
@@ -28,6 +30,8 @@ struct BenchResult {
   std::uint64_t rebuilds = 0;
   std::uint64_t missed_contacts = 0;
   double prepare_seconds = 0;
+  std::uint64_t bridges = 0;      // liquid bridges at the end (capillary model)
+  double peak_rss_bytes = 0;      // peak resident set size of the process
 };
 
 BenchResult run_bench(const BenchOptions& opt, const LogFn& log);
