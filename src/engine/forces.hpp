@@ -31,6 +31,7 @@
 #include "contact/cohesion.hpp"
 #include "contact/laws.hpp"
 #include "core/parallel.hpp"
+#include "core/thread_team.hpp"
 #include "engine/system.hpp"
 
 namespace tiltdem {
@@ -538,19 +539,17 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
     const int chunks = part.chunks;
-#pragma omp parallel num_threads(chunks)
-    {
-      const int t = thread_index(), nt = team_size();
-      for (int c = t; c < chunks; c += nt) {
-        const auto u = static_cast<std::size_t>(c);
-        loop.zero(part.row_begin[u], part.row_begin[u + 1]);
-        loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
-                  part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
-                  part.defer_begin[u], cs[u]);
-      }
-#pragma omp barrier
-      for (int c = t; c < chunks; c += nt) loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
-    }
+    // Phase A: every chunk's rows; phase B (after all of A): band particles.
+    ThreadTeam::shared().run(chunks, [&](int c) {
+      const auto u = static_cast<std::size_t>(c);
+      loop.zero(part.row_begin[u], part.row_begin[u + 1]);
+      loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
+                    part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
+                    part.defer_begin[u], cs[u]);
+    });
+    ThreadTeam::shared().run(chunks, [&](int c) {
+      loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
+    });
   }
   ContactStats out;
   for (const auto& c : cs) {

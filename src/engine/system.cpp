@@ -4,6 +4,7 @@
 #include <numeric>
 
 #include "core/parallel.hpp"
+#include "core/thread_team.hpp"
 #include "engine/forces.hpp"
 
 namespace tiltdem {
@@ -149,14 +150,10 @@ void System::step(const Vec3& gravity_next) {
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
     const std::vector<std::size_t> r = even_split(n, t);
-#pragma omp parallel num_threads(t)
-    {
-      const int k = thread_index(), nt = team_size();
-      for (int c = k; c < t; c += nt) {
-        const auto u = static_cast<std::size_t>(c);
-        part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz);
-      }
-    }
+    ThreadTeam::shared().run(t, [&](int c) {
+      const auto u = static_cast<std::size_t>(c);
+      part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz);
+    });
     for (const double v : part) max_d2 = std::max(max_d2, v);
   }
   times_.integrate += seconds_since(t0);

@@ -48,8 +48,8 @@ class System {
   double time = 0.0;
   std::uint64_t step_count = 0;
   int sort_interval = 20;  // rebuilds between spatial re-sorts (0: never re-sort)
-  /// OpenMP threads for the step loop and neighbour builds. Results are bitwise the same for
-  /// any value (docs/performance.md); 1 without OpenMP.
+  /// Threads for the step loop and neighbour builds (core/thread_team.hpp). Results are bitwise
+  /// the same for any value (docs/performance.md).
   int threads = 1;
 
   /// Prepares lists and initial forces; call after filling particles/walls/contact/dt.
