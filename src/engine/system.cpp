@@ -44,6 +44,7 @@ void System::initialize(const Vec3& gravity) {
 
 void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
   const auto t0 = Clock::now();
+  neighbors.threads = usable_threads(threads);
   neighbors.build(particles, walls, old_to_new);
   times_.neighbor += seconds_since(t0);
 }

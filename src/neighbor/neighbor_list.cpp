@@ -4,15 +4,12 @@
 #include <cmath>
 #include <limits>
 
+#include "core/parallel.hpp"
+#include "core/thread_team.hpp"
+
 namespace tiltdem {
 
 namespace {
-
-struct OldEntry {
-  std::uint64_t key;  // (i << 32) | j with i < j in the new numbering
-  Vec3 xi;
-  std::uint8_t flags;
-};
 
 std::uint64_t pair_key(std::uint32_t i, std::uint32_t j) {
   return (static_cast<std::uint64_t>(i) << 32) | j;
@@ -30,36 +27,100 @@ double NeighborList::max_displacement2(const Particles& p) const {
   return m;
 }
 
+namespace {
+
+/// The previous pair state, row by row in the current numbering: row i holds (partner, xi,
+/// flags) sorted by partner. Either the list's own arrays (no renumbering) or a remapped copy.
+struct OldRows {
+  const std::uint32_t* off = nullptr;
+  const std::uint32_t* partner = nullptr;
+  const Vec3* xi = nullptr;
+  const std::uint8_t* flags = nullptr;
+  std::size_t rows = 0;
+  std::vector<std::uint32_t> own_off, own_partner;
+  std::vector<Vec3> own_xi;
+  std::vector<std::uint8_t> own_flags;
+};
+
+/// Counters of one chunk of rows.
+struct BuildCounts {
+  std::uint64_t missed = 0, lost = 0;
+};
+
+}  // namespace
+
 void NeighborList::build(const Particles& p, std::span<const Wall> walls,
                          std::span<const std::uint32_t> old_to_new) {
   const std::size_t n = p.size();
   const bool first = built_n_ == static_cast<std::size_t>(-1) && offset.empty();
+  const bool renumbered = !old_to_new.empty();
+  const int chunks = static_cast<int>(
+      std::clamp<std::size_t>(n / 64, 1, static_cast<std::size_t>(threads < 1 ? 1 : threads)));
 
-  // 1. The previous entries, renumbered into the current slots and sorted by pair key.
-  std::vector<OldEntry> old;
-  old.reserve(partner.size());
-  const std::size_t old_rows = offset.empty() ? 0 : offset.size() - 1;
-  bool renumbered = !old_to_new.empty();
-  for (std::size_t i = 0; i < old_rows; ++i) {
-    for (std::uint32_t e = offset[i]; e < offset[i + 1]; ++e) {
-      std::uint32_t a = static_cast<std::uint32_t>(i), b = partner[e];
-      Vec3 s = xi[e];
-      if (renumbered) {
-        a = old_to_new[a];
-        b = old_to_new[b];
-        if (a == removed_slot || b == removed_slot) continue;
+  // 1. The previous entries in the current numbering. Without renumbering the arrays are used
+  //    in place; otherwise they are remapped (pairs seen from the other side flip xi) into rows
+  //    of the new numbering, and the originals released before the new list is allocated.
+  OldRows old;
+  if (!renumbered) {
+    old.off = offset.data();
+    old.partner = partner.data();
+    old.xi = xi.data();
+    old.flags = flags.data();
+    old.rows = offset.empty() ? 0 : offset.size() - 1;
+  } else {
+    const std::size_t old_rows = offset.empty() ? 0 : offset.size() - 1;
+    old.own_off.assign(n + 1, 0);
+    auto mapped = [&](std::size_t i, std::uint32_t e, std::uint32_t& a, std::uint32_t& b) {
+      a = old_to_new[i];
+      b = old_to_new[partner[e]];
+      return a != removed_slot && b != removed_slot;
+    };
+    for (std::size_t i = 0; i < old_rows; ++i)
+      for (std::uint32_t e = offset[i]; e < offset[i + 1]; ++e) {
+        std::uint32_t a, b;
+        if (mapped(i, e, a, b)) ++old.own_off[std::min(a, b) + 1];
+      }
+    for (std::size_t i = 0; i < n; ++i) old.own_off[i + 1] += old.own_off[i];
+    const std::size_t m = old.own_off[n];
+    old.own_partner.resize(m);
+    old.own_xi.resize(m);
+    old.own_flags.resize(m);
+    std::vector<std::uint32_t> fill(old.own_off.begin(), old.own_off.end() - 1);
+    for (std::size_t i = 0; i < old_rows; ++i)
+      for (std::uint32_t e = offset[i]; e < offset[i + 1]; ++e) {
+        std::uint32_t a, b;
+        if (!mapped(i, e, a, b)) continue;
+        Vec3 st = xi[e];
         if (a > b) {  // the pair is seen from the other side: n and v_t flip, so does xi
           std::swap(a, b);
-          s = -s;
+          st = -st;
         }
+        const std::uint32_t k = fill[a]++;
+        old.own_partner[k] = b;
+        old.own_xi[k] = st;
+        old.own_flags[k] = flags[e];
       }
-      old.push_back({pair_key(a, b), s, flags[e]});
-    }
+    // Sort each row by partner (rows are short: insertion sort).
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::uint32_t k = old.own_off[i] + 1; k < old.own_off[i + 1]; ++k)
+        for (std::uint32_t q = k; q > old.own_off[i] && old.own_partner[q - 1] > old.own_partner[q];
+             --q) {
+          std::swap(old.own_partner[q - 1], old.own_partner[q]);
+          std::swap(old.own_xi[q - 1], old.own_xi[q]);
+          std::swap(old.own_flags[q - 1], old.own_flags[q]);
+        }
+    std::vector<std::uint32_t>().swap(offset);
+    std::vector<std::uint32_t>().swap(partner);
+    std::vector<Vec3>().swap(xi);
+    std::vector<std::uint8_t>().swap(flags);
+    old.off = old.own_off.data();
+    old.partner = old.own_partner.data();
+    old.xi = old.own_xi.data();
+    old.flags = old.own_flags.data();
+    old.rows = n;
   }
-  if (renumbered)
-    std::sort(old.begin(), old.end(),
-              [](const OldEntry& u, const OldEntry& v) { return u.key < v.key; });
 
+  // Old wall entries, sorted by (particle, wall) in the current numbering.
   struct OldWall {
     std::uint64_t key;
     Vec3 xi;
@@ -111,77 +172,106 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   };
   const std::size_t ncell = static_cast<std::size_t>(nc[0] * nc[1] * nc[2]);
   cell_start_.assign(ncell + 1, 0);
-  std::vector<std::uint32_t> cell_of(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const long c =
-        (cell_coord(p.z[i], 2) * nc[1] + cell_coord(p.y[i], 1)) * nc[0] + cell_coord(p.x[i], 0);
-    cell_of[i] = static_cast<std::uint32_t>(c);
-    ++cell_start_[c + 1];
-  }
-  for (std::size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
-  cell_items_.resize(n);
   {
+    std::vector<std::uint32_t> cell_of(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const long c =
+          (cell_coord(p.z[i], 2) * nc[1] + cell_coord(p.y[i], 1)) * nc[0] + cell_coord(p.x[i], 0);
+      cell_of[i] = static_cast<std::uint32_t>(c);
+      ++cell_start_[c + 1];
+    }
+    for (std::size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+    cell_items_.resize(n);
     std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
     for (std::size_t i = 0; i < n; ++i)
       cell_items_[fill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
   }
 
-  // 3. New rows, merged with the old state.
+  // 3. New rows: (a) the partners of every row, chunks of rows in parallel; (b) exact-size
+  //    arrays, each row merged with its old state. The list does not depend on the chunking.
+  const std::vector<std::size_t> bounds = even_split(n, chunks);
   std::vector<std::uint32_t> new_offset(n + 1, 0);
-  std::vector<std::uint32_t> new_partner;
-  std::vector<Vec3> new_xi;
-  std::vector<std::uint8_t> new_flags;
-  new_partner.reserve(partner.size() + n);
-  new_xi.reserve(partner.size() + n);
-  new_flags.reserve(partner.size() + n);
-  std::size_t op = 0;  // cursor into old
-  std::uint64_t carried = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    row_.clear();
-    const long cx = cell_coord(p.x[i], 0), cy = cell_coord(p.y[i], 1), cz = cell_coord(p.z[i], 2);
-    for (long z = std::max(0L, cz - 1); z <= std::min(nc[2] - 1, cz + 1); ++z)
-      for (long y = std::max(0L, cy - 1); y <= std::min(nc[1] - 1, cy + 1); ++y)
-        for (long x = std::max(0L, cx - 1); x <= std::min(nc[0] - 1, cx + 1); ++x) {
-          const std::size_t c = static_cast<std::size_t>((z * nc[1] + y) * nc[0] + x);
-          for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
-            const std::uint32_t j = cell_items_[k];
-            if (j <= i) continue;
+  std::vector<std::vector<std::uint32_t>> found(static_cast<std::size_t>(chunks));
+  ThreadTeam::shared().run(chunks, [&](int t) {
+    const auto u = static_cast<std::size_t>(t);
+    std::vector<std::uint32_t>& out = found[u];
+    out.reserve(static_cast<std::size_t>(
+        1.1 * static_cast<double>(partner.size() + (renumbered ? old.own_partner.size() : 0)) *
+            static_cast<double>(bounds[u + 1] - bounds[u]) / static_cast<double>(std::max<std::size_t>(n, 1)) +
+        64));
+    std::vector<std::uint32_t> row;
+    for (std::size_t i = bounds[u]; i < bounds[u + 1]; ++i) {
+      row.clear();
+      const long cx = cell_coord(p.x[i], 0), cy = cell_coord(p.y[i], 1), cz = cell_coord(p.z[i], 2);
+      for (long z = std::max(0L, cz - 1); z <= std::min(nc[2] - 1, cz + 1); ++z)
+        for (long y = std::max(0L, cy - 1); y <= std::min(nc[1] - 1, cy + 1); ++y)
+          for (long x = std::max(0L, cx - 1); x <= std::min(nc[0] - 1, cx + 1); ++x) {
+            const std::size_t c = static_cast<std::size_t>((z * nc[1] + y) * nc[0] + x);
+            for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
+              const std::uint32_t j = cell_items_[k];
+              if (j <= i) continue;
+              const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+              const double rc = p.radius[i] + p.radius[j] + cut_extra;
+              if (dx * dx + dy * dy + dz * dz < rc * rc) row.push_back(j);
+            }
+          }
+      std::sort(row.begin(), row.end());
+      out.insert(out.end(), row.begin(), row.end());
+      new_offset[i + 1] = static_cast<std::uint32_t>(row.size());
+    }
+  });
+  for (std::size_t i = 0; i < n; ++i) new_offset[i + 1] += new_offset[i];
+  std::vector<std::uint32_t> new_partner(new_offset[n]);
+  std::vector<Vec3> new_xi(new_offset[n]);
+  std::vector<std::uint8_t> new_flags(new_offset[n]);
+  std::vector<BuildCounts> counts(static_cast<std::size_t>(chunks));
+  ThreadTeam::shared().run(chunks, [&](int t) {
+    const auto u = static_cast<std::size_t>(t);
+    BuildCounts& cnt = counts[u];
+    const std::uint32_t* src = found[u].data();
+    for (std::size_t i = bounds[u]; i < bounds[u + 1]; ++i) {
+      std::uint32_t q = new_offset[i];
+      const std::uint32_t q1 = new_offset[i + 1];
+      std::uint32_t o = 0, o1 = 0;
+      if (i < old.rows) o = old.off[i], o1 = old.off[i + 1];
+      for (; q < q1; ++q) {
+        const std::uint32_t j = *src++;
+        new_partner[q] = j;
+        while (o < o1 && old.partner[o] < j) {
+          if (old.flags[o] & persistent_flags) ++cnt.lost;
+          ++o;
+        }
+        if (o < o1 && old.partner[o] == j) {
+          new_xi[q] = old.xi[o];
+          new_flags[q] = old.flags[o];
+          ++o;
+        } else {
+          new_xi[q] = Vec3{};
+          new_flags[q] = 0;
+          if (!first) {
             const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-            const double rc = p.radius[i] + p.radius[j] + cut_extra;
-            if (dx * dx + dy * dy + dz * dz < rc * rc) row_.push_back(j);
+            const double rc = p.radius[i] + p.radius[j];
+            if (dx * dx + dy * dy + dz * dz < rc * rc) ++cnt.missed;
           }
         }
-    std::sort(row_.begin(), row_.end());
-    for (const std::uint32_t j : row_) {
-      const std::uint64_t key = pair_key(static_cast<std::uint32_t>(i), j);
-      while (op < old.size() && old[op].key < key) {
-        if (old[op].flags & persistent_flags) ++stats.lost_states;
-        ++op;
       }
-      if (op < old.size() && old[op].key == key) {
-        new_xi.push_back(old[op].xi);
-        new_flags.push_back(old[op].flags);
-        ++op;
-        ++carried;
-      } else {
-        new_xi.push_back(Vec3{});
-        new_flags.push_back(0);
-        if (!first) {
-          const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-          const double rc = p.radius[i] + p.radius[j];
-          if (dx * dx + dy * dy + dz * dz < rc * rc) ++stats.missed_contacts;
-        }
-      }
-      new_partner.push_back(j);
+      for (; o < o1; ++o)
+        if (old.flags[o] & persistent_flags) ++cnt.lost;
     }
-    new_offset[i + 1] = static_cast<std::uint32_t>(new_partner.size());
+    std::vector<std::uint32_t>().swap(found[u]);
+  });
+  for (std::size_t i = n; i < old.rows; ++i)  // rows of particles that are gone
+    for (std::uint32_t o = old.off[i]; o < old.off[i + 1]; ++o)
+      if (old.flags[o] & persistent_flags) ++stats.lost_states;
+  for (const BuildCounts& c : counts) {
+    stats.missed_contacts += c.missed;
+    stats.lost_states += c.lost;
   }
-  for (; op < old.size(); ++op)
-    if (old[op].flags & persistent_flags) ++stats.lost_states;
   offset = std::move(new_offset);
   partner = std::move(new_partner);
   xi = std::move(new_xi);
   flags = std::move(new_flags);
+  old = OldRows{};
 
   // 4. Sphere-wall entries.
   std::vector<std::uint32_t> nwp;
@@ -218,7 +308,6 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   built_n_ = n;
   ++generation_;
   ++stats.builds;
-  (void)carried;
 }
 
 std::vector<NeighborList::PairRecord> NeighborList::pair_records() const {

@@ -30,6 +30,7 @@ class NeighborList {
  public:
   double skin = 0.1;   // Verlet skin (reduced length)
   double range = 0.0;  // interaction range beyond contact declared by the laws
+  int threads = 1;     // threads for build (System sets it); the list does not depend on it
 
   // Sphere-sphere entries.
   std::vector<std::uint32_t> offset;   // size n + 1
@@ -91,7 +92,7 @@ class NeighborList {
   std::size_t built_n_ = static_cast<std::size_t>(-1);
   std::uint64_t generation_ = 0;
   // Scratch, kept to avoid reallocation.
-  std::vector<std::uint32_t> cell_start_, cell_items_, row_;
+  std::vector<std::uint32_t> cell_start_, cell_items_;
 };
 
 }  // namespace tiltdem
