@@ -267,6 +267,9 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
     stats.missed_contacts += c.missed;
     stats.lost_states += c.lost;
   }
+  // The cell grid is rebuilt from scratch every time: release it (memory per particle).
+  std::vector<std::uint32_t>().swap(cell_start_);
+  std::vector<std::uint32_t>().swap(cell_items_);
   offset = std::move(new_offset);
   partner = std::move(new_partner);
   xi = std::move(new_xi);

@@ -91,7 +91,7 @@ class NeighborList {
  private:
   std::size_t built_n_ = static_cast<std::size_t>(-1);
   std::uint64_t generation_ = 0;
-  // Scratch, kept to avoid reallocation.
+  // Cell grid of a build (released at its end).
   std::vector<std::uint32_t> cell_start_, cell_items_;
 };
 
