@@ -354,7 +354,14 @@ TILTDEM_AI void run(const LawParams& p, B& b, std::size_t n) {
   }
 }
 
-#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+// Run-time dispatch when this file is compiled for baseline x86-64 (the default build). A build
+// for a wider instruction set (TILTDEM_NATIVE) uses its own width directly: a target attribute
+// narrower than the file's flags could not inline the helpers.
+#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH) && !defined(__AVX2__)
+#define TILTDEM_SIMD_DISPATCH 1
+#endif
+
+#if defined(TILTDEM_SIMD_DISPATCH)
 template <class K, class B>
 __attribute__((target("arch=x86-64-v4"))) void run8(const LawParams& p, B& b, std::size_t n) {
   run<8, K>(p, b, n);
@@ -373,12 +380,23 @@ template <class K, class B>
 bool run_width(int width, const LawParams& p, B& b, std::size_t n) {
   if (width > native_width()) return false;
   switch (width) {
-#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+#if defined(TILTDEM_SIMD_DISPATCH)
     case 8:
       run8<K>(p, b, n);
       return true;
     case 4:
       run4<K>(p, b, n);
+      return true;
+#elif defined(__AVX512F__)
+    case 8:
+      run<8, K>(p, b, n);
+      return true;
+    case 4:
+      run<4, K>(p, b, n);
+      return true;
+#elif defined(__AVX2__)
+    case 4:
+      run<4, K>(p, b, n);
       return true;
 #endif
     case 2:
@@ -392,11 +410,15 @@ bool run_width(int width, const LawParams& p, B& b, std::size_t n) {
 }  // namespace
 
 int native_width() {
-#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+#if defined(TILTDEM_SIMD_DISPATCH)
   static const int w = __builtin_cpu_supports("x86-64-v4")   ? 8
                        : __builtin_cpu_supports("x86-64-v3") ? 4
                                                              : 2;
   return w;
+#elif defined(__AVX512F__)
+  return 8;
+#elif defined(__AVX2__)
+  return 4;
 #else
   return 2;
 #endif

@@ -87,7 +87,7 @@ namespace {
 /// the last neighbour build (when `bx` is not null), the quantity NeighborList::needs_rebuild
 /// compares with (skin/2)^2, with the same arithmetic. Compiled for AVX-512, AVX2 and baseline
 /// x86-64 (chosen at load time; element-wise IEEE arithmetic, so the results are the same).
-#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH) && !defined(__AVX2__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 double kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __restrict x,
