@@ -81,7 +81,7 @@ void expect_identical(const System& a, const System& b, const std::string& what)
 /// wall bridges, then bonds on top (a law without a batch form). Calls `check` after each stage.
 template <class F>
 void scenario(System& s, int threads, F&& check) {
-  const long div = long_run_divisor;
+  const long div = 1;  // full length also under sanitizers: the pile must form (~4 s there)
   make_pile(s, threads);
   for (long k = 0; k < 2500 / div; ++k) s.step(gravity);
   check("dry pile");
@@ -134,7 +134,7 @@ TEST(Threads, changing_the_thread_count_mid_run_changes_nothing) {
   System a, b;
   make_pile(a, 1);
   make_pile(b, 2);
-  const long n = 1200 / long_run_divisor;
+  const long n = 1200;
   for (long k = 0; k < n; ++k) {
     if (k % 100 == 0) b.threads = 1 + static_cast<int>((k / 100) % 3);
     a.step(gravity);
