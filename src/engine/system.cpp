@@ -4,6 +4,7 @@
 #include <numeric>
 
 #include "core/parallel.hpp"
+#include "core/thread_team.hpp"
 #include "engine/forces.hpp"
 
 namespace tiltdem {
@@ -43,14 +44,16 @@ void System::initialize(const Vec3& gravity) {
 
 void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
   const auto t0 = Clock::now();
+  neighbors.threads = usable_threads(threads);
   neighbors.build(particles, walls, old_to_new);
   times_.neighbor += seconds_since(t0);
 }
 
-void System::compute_forces(bool kick) {
+void System::compute_forces(bool kick, bool freeze) {
   const auto t0 = Clock::now();
   detail::KickParams kp;
   kp.on = kick;
+  kp.freeze = freeze;
   kp.h = 0.5 * dt;
   kp.g = gravity_;
   const int t = usable_threads(threads);
@@ -63,16 +66,13 @@ void System::compute_forces(bool kick) {
 void System::compute_forces_frozen() {
   // Evaluating the laws advances the tangential springs (xi += v_t dt, re-capping of sliding
   // contacts); that belongs to a step. Here the forces of the current state are wanted: evaluate
-  // with no increment and put the springs back. Flags (touching, bridges, bonds) do follow the
-  // current configuration: a bridge stretched past its range by an edit ruptures.
-  const std::vector<Vec3> xi = neighbors.xi, wall_xi = neighbors.wall_xi;
+  // with no increment, and the springs of the pairs that touch keep their value (the force loop
+  // puts them back entry by entry, without a copy of all springs). Flags (touching, bridges,
+  // bonds) do follow the current configuration: a bridge stretched past its range by an edit
+  // ruptures.
   contact.dt = 0.0;
-  compute_forces();
+  compute_forces(false, true);
   contact.dt = dt;
-  for (std::size_t e = 0; e < xi.size(); ++e)
-    if (neighbors.flags[e] & pair_flag::touching) neighbors.xi[e] = xi[e];
-  for (std::size_t e = 0; e < wall_xi.size(); ++e)
-    if (neighbors.wall_flags[e] & pair_flag::touching) neighbors.wall_xi[e] = wall_xi[e];
 }
 
 void System::recompute_forces() {
@@ -87,7 +87,7 @@ namespace {
 /// the last neighbour build (when `bx` is not null), the quantity NeighborList::needs_rebuild
 /// compares with (skin/2)^2, with the same arithmetic. Compiled for AVX-512, AVX2 and baseline
 /// x86-64 (chosen at load time; element-wise IEEE arithmetic, so the results are the same).
-#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH) && !defined(__AVX2__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 double
@@ -151,14 +151,10 @@ void System::step(const Vec3& gravity_next) {
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
     const std::vector<std::size_t> r = even_split(n, t);
-#pragma omp parallel num_threads(t)
-    {
-      const int k = thread_index(), nt = team_size();
-      for (int c = k; c < t; c += nt) {
-        const auto u = static_cast<std::size_t>(c);
-        part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz);
-      }
-    }
+    ThreadTeam::shared().run(t, [&](int c) {
+      const auto u = static_cast<std::size_t>(c);
+      part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz);
+    });
     for (const double v : part) max_d2 = std::max(max_d2, v);
   }
   times_.integrate += seconds_since(t0);

@@ -48,8 +48,8 @@ class System {
   double time = 0.0;
   std::uint64_t step_count = 0;
   int sort_interval = 20;  // rebuilds between spatial re-sorts (0: never re-sort)
-  /// OpenMP threads for the step loop and neighbour builds. Results are bitwise the same for
-  /// any value (docs/performance.md); 1 without OpenMP.
+  /// Threads for the step loop and neighbour builds (core/thread_team.hpp). Results are bitwise
+  /// the same for any value (docs/performance.md).
   int threads = 1;
 
   /// Prepares lists and initial forces; call after filling particles/walls/contact/dt.
@@ -87,8 +87,9 @@ class System {
 
  private:
   /// Contact forces of the current state; with `kick`, also the second half kick with
-  /// gravity_ (done per particle inside the force loop).
-  void compute_forces(bool kick = false);
+  /// gravity_ (done per particle inside the force loop); with `freeze`, springs of touching
+  /// pairs keep their value (see compute_forces_frozen).
+  void compute_forces(bool kick = false, bool freeze = false);
   /// Forces of the current state without advancing the contact history (state restored).
   void compute_forces_frozen();
   /// Sets neighbors.range from the law; invalidates the list when it changes.
