@@ -180,9 +180,10 @@ int main(int argc, char** argv) {
   bench->add_option("--packing-cache", bopt.packing_cache,
                     "reuse the settled packing from this file (written if missing)");
   bench->add_option("--seed", bopt.seed, "deposition seed");
-  bench->add_option("--tile", bopt.tile,
-                    "build N from tile x tile copies of a settled N/tile^2 packing (the cache "
-                    "holds that one), e.g. --n 1024000 --tile 8")
+  bench
+      ->add_option("--tile", bopt.tile,
+                   "build N from tile x tile copies of a settled N/tile^2 packing (the cache "
+                   "holds that one), e.g. --n 1024000 --tile 8")
       ->check(CLI::PositiveNumber);
   bench->add_option("--tilt", bopt.tilt,
                     "tilt gravity by this angle [deg] during the timed steps (motion, rebuilds)");
@@ -254,16 +255,17 @@ int main(int argc, char** argv) {
       const double total = r.times.total() > 0 ? r.times.total() : r.seconds;
       std::printf("tiltdem: %zu particles, %llu steps, %.4g particle-steps/s\n", r.n,
                   static_cast<unsigned long long>(r.steps), r.particle_steps_per_s);
-      std::printf("  wall %.3f s (setup %.1f s); forces %.1f %%, neighbour %.1f %%, integrate "
-                  "%.1f %%, other %.1f %%\n",
-                  r.seconds, r.prepare_seconds, 100 * r.times.forces / total,
-                  100 * r.times.neighbor / total, 100 * r.times.integrate / total,
-                  100 * r.times.other / total);
-      std::printf("  %.2f contacts per particle, %llu rebuilds, %llu missed contacts, "
-                  "threads %d, model %s",
-                  r.contacts_per_particle, static_cast<unsigned long long>(r.rebuilds),
-                  static_cast<unsigned long long>(r.missed_contacts), bopt.threads,
-                  bopt.model.c_str());
+      std::printf(
+          "  wall %.3f s (setup %.1f s); forces %.1f %%, neighbour %.1f %%, integrate "
+          "%.1f %%, other %.1f %%\n",
+          r.seconds, r.prepare_seconds, 100 * r.times.forces / total,
+          100 * r.times.neighbor / total, 100 * r.times.integrate / total,
+          100 * r.times.other / total);
+      std::printf(
+          "  %.2f contacts per particle, %llu rebuilds, %llu missed contacts, "
+          "threads %d, model %s",
+          r.contacts_per_particle, static_cast<unsigned long long>(r.rebuilds),
+          static_cast<unsigned long long>(r.missed_contacts), bopt.threads, bopt.model.c_str());
       if (bopt.model == "capillary")
         std::printf(", %llu bridges", static_cast<unsigned long long>(r.bridges));
       std::printf("\n  peak RSS %.1f MB, %.0f bytes per particle\n", r.peak_rss_bytes / 1e6,

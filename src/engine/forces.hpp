@@ -34,6 +34,15 @@
 #include "core/thread_team.hpp"
 #include "engine/system.hpp"
 
+// flatten inlines the whole law into the loops (the speed of the scalar path). Sanitizer builds
+// leave inlining to the compiler: instrumented, flattened loops of every law take minutes to
+// compile, and the arithmetic is the same either way (-ffp-contract=off).
+#ifdef TILTDEM_SANITIZED
+#define TILTDEM_FLATTEN
+#else
+#define TILTDEM_FLATTEN [[gnu::flatten]]
+#endif
+
 namespace tiltdem {
 
 namespace detail {
@@ -74,8 +83,8 @@ struct PairLoop {
   }
 
   /// Wall entry e (particle i): the same laws with R_j -> infinity and m_eff = m_i.
-  [[gnu::flatten, gnu::noinline]] void wall(std::uint32_t e, std::uint32_t i,
-                                            ChunkStats& st) const {
+  TILTDEM_FLATTEN [[gnu::noinline]] void wall(std::uint32_t e, std::uint32_t i,
+                                              ChunkStats& st) const {
     const double range = law.range();
     const Wall& w = walls[nl.wall_index[e]];
     const Vec3 pos = p.pos(i);
@@ -132,9 +141,9 @@ struct PairLoop {
   }
 
   // flatten: the law (evaluate, tangential force, hooks) is inlined into the loop.
-  [[gnu::flatten]] void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
-                             std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
-                             std::uint32_t defer0, ChunkStats& st) const {
+  TILTDEM_FLATTEN void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
+                            std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
+                            std::uint32_t defer0, ChunkStats& st) const {
     const double range = law.range();
     double* __restrict fx = p.fx.data();
     double* __restrict fy = p.fy.data();
