@@ -89,9 +89,9 @@ struct PairLoop {
     const Wall& w = walls[nl.wall_index[e]];
     const Vec3 pos = p.pos(i);
     const double ri = p.radius[i];
-    const double dist = w.distance(pos);
-    const bool below_top = pos.z <= w.top;
-    if (!below_top || dist >= ri + range) {
+    const Wall::Touch touch = w.contact(pos);
+    const double dist = touch.gap_distance;
+    if (dist >= ri + range) {
       if (nl.wall_flags[e]) {
         nl.wall_flags[e] = 0;
         nl.wall_xi[e] = Vec3{};
@@ -99,7 +99,7 @@ struct PairLoop {
       return;
     }
     PairKinematics k;
-    k.n = -w.normal;
+    k.n = touch.n;
     k.delta = ri - dist;
     k.m_eff = p.mass[i];
     k.vc = p.vel(i) + cross(ri * p.omega(i), k.n);
@@ -460,16 +460,16 @@ struct PairLoop {
         const Wall& wall_ = walls[wi[w]];
         const Vec3 pos = p.pos(i);
         const double ri = p.radius[i];
-        const double dist = wall_.distance(pos);
-        const bool below_top = pos.z <= wall_.top;
-        if (!below_top || dist >= ri + range) {
+        const Wall::Touch touch = wall_.contact(pos);
+        const double dist = touch.gap_distance;
+        if (dist >= ri + range) {
           if (wfl[w]) {
             wfl[w] = 0;
             wxi[w] = Vec3{};
           }
           continue;
         }
-        const Vec3 n = -wall_.normal;
+        const Vec3 n = touch.n;
         lane_e[c] = w, lane_i[c] = i;
         wb.nx[c] = n.x, wb.ny[c] = n.y, wb.nz[c] = n.z;
         wb.delta[c] = ri - dist;

@@ -23,10 +23,11 @@ PairKinematics pair_geometry(const Particles& p, std::uint32_t i, std::uint32_t 
 
 PairKinematics wall_geometry(const Particles& p, std::uint32_t i, const Wall& w) {
   PairKinematics k{};
-  k.n = -w.normal;
+  const Wall::Touch touch = w.contact(p.pos(i));
+  k.n = touch.n;
   k.r_i = p.radius[i];
   k.r_j = 0.0;
-  k.delta = k.r_i - w.distance(p.pos(i));
+  k.delta = k.r_i - touch.gap_distance;
   k.r_h = 2.0 * k.r_i;
   return k;
 }
@@ -57,7 +58,6 @@ HumidifyReport humidify(System& sys, bool include_distant) {
       if (nl.wall_flags[e] & pair_flag::bridge) continue;
       const Wall& w = sys.walls[nl.wall_index[e]];
       const std::uint32_t i = nl.wall_particle[e];
-      if (p.z[i] > w.top) continue;
       if (!wants_bridge(wall_geometry(p, i, w))) continue;
       nl.wall_flags[e] |= pair_flag::bridge;
       ++rep.wall_bridges;

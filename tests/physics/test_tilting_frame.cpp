@@ -102,7 +102,7 @@ TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once
   box.ly = 5;
   box.height = 10;
   s.walls = box.walls();
-  s.walls[wall_x1].top = 0.2;  // cut below the sphere centres: the downhill wall does not act
+  s.walls[wall_x1].top = 0.0;  // cut at floor level: the lip's edge is flush with the floor
   const double r = 0.5, rho = 6.0 / std::numbers::pi;
   s.particles.add({8.0, 2.5, r}, r, rho, 7);  // will leave
   s.particles.add({2.0, 2.5, r}, r, rho, 8);  // stays
@@ -141,4 +141,90 @@ TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once
   }
   EXPECT_EQ(n2, 0u);
   EXPECT_LT(t.particles.x[0], box.lx);
+}
+
+TEST(LeavingBox, lip_contact_geometry_faces_and_edge) {
+  Box box;
+  box.lx = 10;
+  box.ly = 5;
+  box.height = 10;
+  Wall lip = box.walls()[wall_x1];
+  lip.top = 1.0;
+  // Inner face: the centre inside, below the top.
+  Wall::Touch t = lip.contact({9.6, 2.0, 0.5});
+  EXPECT_EQ(t.n, (Vec3{1, 0, 0}));
+  EXPECT_NEAR(t.gap_distance, 0.4, 1e-15);
+  // Outer face: the centre past the plane, below the top (a grain that went over the lip).
+  t = lip.contact({10.3, 2.0, 0.5});
+  EXPECT_EQ(t.n, (Vec3{-1, 0, 0}));
+  EXPECT_NEAR(t.gap_distance, 0.3, 1e-15);
+  // Above the top: the edge line (x = 10, z = 1); a 3-4-5 triangle.
+  t = lip.contact({10.3, 2.0, 1.4});
+  EXPECT_NEAR(t.gap_distance, 0.5, 1e-15);
+  EXPECT_NEAR(t.n.x, -0.6, 1e-15);
+  EXPECT_EQ(t.n.y, 0.0);
+  EXPECT_NEAR(t.n.z, -0.8, 1e-15);
+  t = lip.contact({9.7, 2.0, 1.4});
+  EXPECT_NEAR(t.n.x, 0.6, 1e-15);
+  EXPECT_NEAR(t.n.z, -0.8, 1e-15);
+  // A full wall keeps its plane, also for a centre outside (it pushes it back in).
+  const Wall full = box.walls()[wall_x1];
+  t = full.contact({10.3, 2.0, 5.0});
+  EXPECT_EQ(t.n, (Vec3{1, 0, 0}));
+  EXPECT_NEAR(t.gap_distance, -0.3, 1e-15);
+}
+
+TEST(LeavingBox, sphere_balanced_on_the_lip_edge_rests_at_the_static_overlap_m_g_over_k_n) {
+  Model m = paper_model();
+  System s;
+  s.contact = m.contact;
+  s.dt = m.dt;
+  Box box;
+  box.lx = 10;
+  box.ly = 5;
+  box.height = 10;
+  s.walls = box.walls();
+  const double top = 3.0, r = 0.5, rho = 6.0 / std::numbers::pi;
+  s.walls[wall_x1].top = top;
+  s.particles.add({box.lx, 2.5, top + r}, r, rho, 1);  // centre straight above the edge
+  const Vec3 g = m.gravity(0.0);
+  s.initialize(g);
+  const double tc = std::numbers::pi / std::sqrt(s.contact.kn / s.particles.mass[0]);
+  const int steps = static_cast<int>(200 * tc / s.dt);
+  for (int k = 0; k < steps; ++k) s.step(g);
+  const double overlap = top + r - s.particles.z[0];
+  const double expected = s.particles.mass[0] * m.g_reduced / s.contact.kn;
+  EXPECT_NEAR(overlap, expected, 1e-3 * expected);
+  EXPECT_EQ(s.particles.x[0], box.lx);  // the edge force is vertical: no sideways push
+  EXPECT_EQ(s.contact_stats().wall_touching, 1u);
+}
+
+TEST(LeavingBox, grain_tipped_over_the_lip_leaves_without_a_violent_overlap) {
+  // A sphere sitting on the edge, nudged outwards, rolls over it and falls outside the box:
+  // the outer face and the edge push it away; the largest overlap stays at the static scale.
+  Model m = paper_model();
+  System s;
+  s.contact = m.contact;
+  s.dt = m.dt;
+  Box box;
+  box.lx = 10;
+  box.ly = 5;
+  box.height = 10;
+  s.walls = box.walls();
+  const double top = 3.0, r = 0.5, rho = 6.0 / std::numbers::pi;
+  s.walls[wall_x1].top = top;
+  s.particles.add({box.lx + 0.05, 2.5, top + std::sqrt(r * r - 0.05 * 0.05)}, r, rho, 1);
+  const Vec3 g = m.gravity(30.0);  // tilted: gravity pulls downhill (+x)
+  s.initialize(g);
+  std::vector<double> ejected;
+  double worst = 0.0;
+  std::size_t removed = 0;
+  for (int k = 0; k < 400000 && removed == 0; ++k) {
+    s.step(g);
+    worst = std::max(worst, s.contact_stats().max_overlap);
+    removed += remove_ejected(s, box.lx, s.time, 30.0, ejected);
+  }
+  EXPECT_EQ(removed, 1u);
+  const double static_overlap = m.g_reduced / s.contact.kn;  // m g / k_n for m = 1
+  EXPECT_LT(worst, 10 * static_overlap);
 }
