@@ -203,4 +203,30 @@ CapillaryParams make_capillary_params(const CapillaryInputs& in, const Units& u)
   return p;
 }
 
+std::string linear_model_csv_versus_humidity(const CapillaryInputs& in) {
+  std::string out =
+      "rh,kelvin_radius_nm,fm_over_f0,delta0_phys_nm,delta0_over_rmean,slope_over_f0_per_rmean\n";
+  for (int k = 1; k <= 35; ++k) {
+    const LinearModelRow r = linear_model_row(in, 0.02 * k);
+    out += fmt::format("{:.2f},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}\n", r.humidity,
+                       r.kelvin_radius * 1e9, r.fm_ratio, r.range_phys * 1e9, r.delta0_over_rmean,
+                       r.fm_ratio / r.delta0_over_rmean);
+  }
+  return out;
+}
+
+std::string linear_model_csv_versus_gap(const CapillaryInputs& in) {
+  std::string out = "rh,s_over_rh,f_over_f0\n";
+  for (const double rh : {0.2, 0.7}) {
+    const LinearModelRow r = linear_model_row(in, rh);
+    const double delta0 = r.delta0_over_rmean;  // over R_h = R_mean
+    for (int k = -20; k <= 60; ++k) {
+      const double s = 0.0005 * k;
+      out += fmt::format("{:.1f},{:.4f},{:.6g}\n", rh, s,
+                         capillary::linear_force(s, r.fm_ratio, delta0));
+    }
+  }
+  return out;
+}
+
 }  // namespace tiltdem

@@ -161,5 +161,12 @@ struct LinearModelRow {
 LinearModelRow linear_model_row(const CapillaryInputs& in, double humidity);
 /// The table as Markdown (header + one row per humidity), in the digits of PHYSICS §5.2.
 std::string linear_model_table(const CapillaryInputs& in, const std::vector<double>& humidities);
+/// The data of [Oger] Fig. 9 for model A as CSV (docs/img/fig9_*.csv, tools/plot_capillary_law.py):
+/// `versus_humidity`: rh, r_K [nm], f_m/f_0, delta0_phys [nm], delta0/R_mean (DEM), and the
+/// slope of the force with separation (f_m/f_0)/(delta0/R_mean), for RH = 0.02, 0.04, ..., 0.70;
+/// `versus_gap`: the force f/f_0 against the separation s/R_h (R_h = R_mean, equal spheres; the
+/// DEM range, S applied) from -0.01 to 0.03 at RH 0.2 and 0.7 (s < 0: overlap, f = f_m).
+std::string linear_model_csv_versus_humidity(const CapillaryInputs& in);
+std::string linear_model_csv_versus_gap(const CapillaryInputs& in);
 
 }  // namespace tiltdem

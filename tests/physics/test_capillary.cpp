@@ -4,12 +4,14 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <numbers>
 #include <random>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "contact/capillary.hpp"
@@ -816,4 +818,33 @@ TEST(HumidityDoc, table_in_docs_is_the_one_the_code_computes) {
   const std::string table =
       linear_model_table(CapillaryInputs{}, {0.02, 0.10, 0.20, 0.30, 0.40, 0.50, 0.60, 0.70});
   EXPECT_NE(ss.str().find(table), std::string::npos) << "expected in docs/humidity.md:\n" << table;
+}
+
+// The data of docs/img/fig9_*.csv ([Oger] Fig. 9, drawn by tools/plot_capillary_law.py) is what
+// the code computes. After a change of the law or its defaults, regenerate with
+//   TILTDEM_UPDATE_DOCS=1 build/physics_test_capillary --gtest_filter='HumidityDoc.*'
+TEST(HumidityDoc, fig9_data_in_docs_is_the_one_the_code_computes) {
+  const std::string dir = std::string(TILTDEM_SOURCE_DIR) + "/docs/img/";
+  const std::pair<std::string, std::string> files[] = {
+      {"fig9_model_a_vs_humidity.csv", linear_model_csv_versus_humidity(CapillaryInputs{})},
+      {"fig9_model_a_vs_gap.csv", linear_model_csv_versus_gap(CapillaryInputs{})}};
+  const bool update = std::getenv("TILTDEM_UPDATE_DOCS") != nullptr;
+  for (const auto& [name, want] : files) {
+    if (update) {
+      std::ofstream(dir + name) << want;
+      continue;
+    }
+    std::ifstream f(dir + name);
+    ASSERT_TRUE(f.good()) << dir + name;
+    std::stringstream ss;
+    ss << f.rdbuf();
+    EXPECT_EQ(ss.str(), want) << name
+                              << " is stale: TILTDEM_UPDATE_DOCS=1 build/physics_test_capillary "
+                                 "--gtest_filter='HumidityDoc.*'";
+  }
+  // The curves are the law: f_m at contact, linear to 0 at delta0, monotone in RH of the range.
+  const LinearModelRow a = linear_model_row(CapillaryInputs{}, 0.2);
+  const LinearModelRow b = linear_model_row(CapillaryInputs{}, 0.7);
+  EXPECT_LT(a.delta0_over_rmean, b.delta0_over_rmean);
+  EXPECT_NEAR(b.delta0_over_rmean, 0.02, 1e-12);  // the reference fraction at RH_ref = 0.7
 }
