@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <numbers>
 
 #include "engine/system.hpp"
@@ -92,8 +94,11 @@ TEST(TiltingFrame, sphere_held_on_the_floor_feels_minus_m_g_box) {
   EXPECT_LT(std::abs(s.particles.x[0] - 10.0), 1e-3);  // held in place
 }
 
-TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once) {
-  Model m = paper_model();
+namespace {
+/// A 10 x 5 R box whose downhill wall is a lip of height `top`, holding one sphere of radius 0.5
+/// and mass 1 centred at `centre` (identity `id`), in the paper-dry contact law; top = infinity:
+/// the full wall.
+System lip_system(const Model& m, double top, const Vec3& centre, std::int64_t id = 1) {
   System s;
   s.contact = m.contact;
   s.dt = m.dt;
@@ -102,10 +107,18 @@ TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once
   box.ly = 5;
   box.height = 10;
   s.walls = box.walls();
-  s.walls[wall_x1].top = 0.0;  // cut at floor level: the lip's edge is flush with the floor
-  const double r = 0.5, rho = 6.0 / std::numbers::pi;
-  s.particles.add({8.0, 2.5, r}, r, rho, 7);  // will leave
-  s.particles.add({2.0, 2.5, r}, r, rho, 8);  // stays
+  s.walls[wall_x1].top = top;
+  s.particles.add(centre, 0.5, 6.0 / std::numbers::pi, id);
+  return s;
+}
+}  // namespace
+
+TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once) {
+  const Model m = paper_model();
+  const double r = 0.5, rho = 6.0 / std::numbers::pi, lx = 10.0;
+  // Cut at floor level: the lip's edge is flush with the floor.
+  System s = lip_system(m, 0.0, {8.0, 2.5, r}, 7);  // will leave
+  s.particles.add({2.0, 2.5, r}, r, rho, 8);        // stays
   s.particles.vx[0] = 1e-2;
   s.initialize(m.gravity(0.0));
   std::vector<double> ejected;
@@ -113,12 +126,12 @@ TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once
   const Vec3 g = m.gravity(0.0);
   for (int k = 0; k < 200000 && removed == 0; ++k) {
     s.step(g);
-    removed += remove_ejected(s, box.lx, s.time, 0.0, ejected);
+    removed += remove_ejected(s, lx, s.time, 0.0, ejected);
   }
   ASSERT_EQ(removed, 1u);
   for (int k = 0; k < 1000; ++k) {
     s.step(g);
-    removed += remove_ejected(s, box.lx, s.time, 0.0, ejected);
+    removed += remove_ejected(s, lx, s.time, 0.0, ejected);
   }
   EXPECT_EQ(removed, 1u);  // exactly once
   ASSERT_EQ(ejected.size(), 3u);
@@ -126,21 +139,17 @@ TEST(LeavingBox, a_sphere_past_the_cut_downhill_wall_is_removed_and_counted_once
   ASSERT_EQ(s.particles.size(), 1u);
   EXPECT_EQ(s.particles.id[0], 8);
   // With the full-height wall the same sphere bounces back and stays.
-  System t;
-  t.contact = m.contact;
-  t.dt = m.dt;
-  t.walls = box.walls();
-  t.particles.add({8.0, 2.5, r}, r, rho, 7);
+  System t = lip_system(m, std::numeric_limits<double>::infinity(), {8.0, 2.5, r}, 7);
   t.particles.vx[0] = 1e-2;
   t.initialize(g);
   std::vector<double> none;
   std::size_t n2 = 0;
   for (int k = 0; k < 200000; ++k) {
     t.step(g);
-    n2 += remove_ejected(t, box.lx, t.time, 0.0, none);
+    n2 += remove_ejected(t, lx, t.time, 0.0, none);
   }
   EXPECT_EQ(n2, 0u);
-  EXPECT_LT(t.particles.x[0], box.lx);
+  EXPECT_LT(t.particles.x[0], lx);
 }
 
 TEST(LeavingBox, lip_contact_geometry_faces_and_edge) {
@@ -175,18 +184,9 @@ TEST(LeavingBox, lip_contact_geometry_faces_and_edge) {
 }
 
 TEST(LeavingBox, sphere_balanced_on_the_lip_edge_rests_at_the_static_overlap_m_g_over_k_n) {
-  Model m = paper_model();
-  System s;
-  s.contact = m.contact;
-  s.dt = m.dt;
-  Box box;
-  box.lx = 10;
-  box.ly = 5;
-  box.height = 10;
-  s.walls = box.walls();
-  const double top = 3.0, r = 0.5, rho = 6.0 / std::numbers::pi;
-  s.walls[wall_x1].top = top;
-  s.particles.add({box.lx, 2.5, top + r}, r, rho, 1);  // centre straight above the edge
+  const Model m = paper_model();
+  const double top = 3.0, r = 0.5;
+  System s = lip_system(m, top, {10.0, 2.5, top + r});  // centre straight above the edge
   const Vec3 g = m.gravity(0.0);
   s.initialize(g);
   const double tc = std::numbers::pi / std::sqrt(s.contact.kn / s.particles.mass[0]);
@@ -195,25 +195,16 @@ TEST(LeavingBox, sphere_balanced_on_the_lip_edge_rests_at_the_static_overlap_m_g
   const double overlap = top + r - s.particles.z[0];
   const double expected = s.particles.mass[0] * m.g_reduced / s.contact.kn;
   EXPECT_NEAR(overlap, expected, 1e-3 * expected);
-  EXPECT_EQ(s.particles.x[0], box.lx);  // the edge force is vertical: no sideways push
+  EXPECT_EQ(s.particles.x[0], 10.0);  // the edge force is vertical: no sideways push
   EXPECT_EQ(s.contact_stats().wall_touching, 1u);
 }
 
 TEST(LeavingBox, grain_tipped_over_the_lip_leaves_without_a_violent_overlap) {
   // A sphere sitting on the edge, nudged outwards, rolls over it and falls outside the box:
   // the outer face and the edge push it away; the largest overlap stays at the static scale.
-  Model m = paper_model();
-  System s;
-  s.contact = m.contact;
-  s.dt = m.dt;
-  Box box;
-  box.lx = 10;
-  box.ly = 5;
-  box.height = 10;
-  s.walls = box.walls();
-  const double top = 3.0, r = 0.5, rho = 6.0 / std::numbers::pi;
-  s.walls[wall_x1].top = top;
-  s.particles.add({box.lx + 0.05, 2.5, top + std::sqrt(r * r - 0.05 * 0.05)}, r, rho, 1);
+  const Model m = paper_model();
+  const double top = 3.0, r = 0.5;
+  System s = lip_system(m, top, {10.05, 2.5, top + std::sqrt(r * r - 0.05 * 0.05)});
   const Vec3 g = m.gravity(30.0);  // tilted: gravity pulls downhill (+x)
   s.initialize(g);
   std::vector<double> ejected;
@@ -222,7 +213,7 @@ TEST(LeavingBox, grain_tipped_over_the_lip_leaves_without_a_violent_overlap) {
   for (int k = 0; k < 400000 && removed == 0; ++k) {
     s.step(g);
     worst = std::max(worst, s.contact_stats().max_overlap);
-    removed += remove_ejected(s, box.lx, s.time, 30.0, ejected);
+    removed += remove_ejected(s, 10.0, s.time, 30.0, ejected);
   }
   EXPECT_EQ(removed, 1u);
   const double static_overlap = m.g_reduced / s.contact.kn;  // m g / k_n for m = 1
