@@ -82,25 +82,27 @@ struct PairLoop {
                 v->begin() + static_cast<std::ptrdiff_t>(b), 0.0);
   }
 
+  /// Geometry of wall entry e (particle i) into `touch`; false when the wall is out of the law's
+  /// range, the entry's contact and bridge then gone (its state reset).
+  bool wall_touch(std::uint32_t e, std::uint32_t i, double range, Wall::Touch& touch) const {
+    touch = walls[nl.wall_index[e]].contact(p.pos(i));
+    if (touch.gap_distance < p.radius[i] + range) return true;
+    if (nl.wall_flags[e]) {
+      nl.wall_flags[e] = 0;
+      nl.wall_xi[e] = Vec3{};
+    }
+    return false;
+  }
+
   /// Wall entry e (particle i): the same laws with R_j -> infinity and m_eff = m_i.
   TILTDEM_FLATTEN [[gnu::noinline]] void wall(std::uint32_t e, std::uint32_t i,
                                               ChunkStats& st) const {
-    const double range = law.range();
-    const Wall& w = walls[nl.wall_index[e]];
-    const Vec3 pos = p.pos(i);
+    Wall::Touch touch;
+    if (!wall_touch(e, i, law.range(), touch)) return;
     const double ri = p.radius[i];
-    const Wall::Touch touch = w.contact(pos);
-    const double dist = touch.gap_distance;
-    if (dist >= ri + range) {
-      if (nl.wall_flags[e]) {
-        nl.wall_flags[e] = 0;
-        nl.wall_xi[e] = Vec3{};
-      }
-      return;
-    }
     PairKinematics k;
     k.n = touch.n;
-    k.delta = ri - dist;
+    k.delta = ri - touch.gap_distance;
     k.m_eff = p.mass[i];
     k.vc = p.vel(i) + cross(ri * p.omega(i), k.n);
     k.r_i = ri;
@@ -443,9 +445,9 @@ struct PairLoop {
     using K = batch::KernelOf<Law>;
     constexpr std::size_t cap = batch::WallBatch::capacity;
     const std::uint32_t* __restrict wp = nl.wall_particle.data();
-    const std::uint8_t* __restrict wi = nl.wall_index.data();
-    Vec3* __restrict wxi = nl.wall_xi.data();
-    std::uint8_t* __restrict wfl = nl.wall_flags.data();
+    // (not __restrict: wall_touch resets out-of-range entries through nl)
+    Vec3* wxi = nl.wall_xi.data();
+    std::uint8_t* wfl = nl.wall_flags.data();
     [[maybe_unused]] const std::uint8_t* band = part.band.data();
     const double range = law.range();
     std::uint32_t lane_e[cap], lane_i[cap];
@@ -457,22 +459,13 @@ struct PairLoop {
         if constexpr (Parallel) {
           if (band[i]) continue;  // gather_band does its walls
         }
-        const Wall& wall_ = walls[wi[w]];
-        const Vec3 pos = p.pos(i);
+        Wall::Touch touch;
+        if (!wall_touch(w, i, range, touch)) continue;
         const double ri = p.radius[i];
-        const Wall::Touch touch = wall_.contact(pos);
-        const double dist = touch.gap_distance;
-        if (dist >= ri + range) {
-          if (wfl[w]) {
-            wfl[w] = 0;
-            wxi[w] = Vec3{};
-          }
-          continue;
-        }
         const Vec3 n = touch.n;
         lane_e[c] = w, lane_i[c] = i;
         wb.nx[c] = n.x, wb.ny[c] = n.y, wb.nz[c] = n.z;
-        wb.delta[c] = ri - dist;
+        wb.delta[c] = ri - touch.gap_distance;
         wb.ri[c] = ri, wb.mi[c] = p.mass[i];
         wb.vx[c] = p.vx[i], wb.vy[c] = p.vy[i], wb.vz[c] = p.vz[i];
         wb.wsx[c] = ri * p.wx[i], wb.wsy[c] = ri * p.wy[i], wb.wsz[c] = ri * p.wz[i];

@@ -58,6 +58,20 @@ Case random_case(std::mt19937_64& rng, double range) {
   return c;
 }
 
+/// law.evaluate on kinematics k with the case's spring and flags; force and arm exactly +0 where
+/// the pair does not interact (what the batch lanes hold).
+template <class Law>
+void evaluate_reference(const Law& law, const ContactParams& cp, const PairKinematics& k,
+                        const Case& c, Vec3& xi, std::uint8_t& flags, bool& hit, Vec3& f,
+                        Vec3& arm) {
+  xi = {c.xi[0], c.xi[1], c.xi[2]};
+  flags = c.flags;
+  PairForce out;
+  hit = law.evaluate(cp, k, xi, flags, out);
+  f = hit ? out.force : Vec3{};
+  arm = hit ? out.arm : Vec3{};
+}
+
 /// Scalar reference: the kinematics of PairLoop::rows, then law.evaluate.
 template <class Law>
 void scalar(const Law& law, const ContactParams& cp, const Case& c, Vec3& xi, std::uint8_t& flags,
@@ -76,13 +90,10 @@ void scalar(const Law& law, const ContactParams& cp, const Case& c, Vec3& xi, st
   k.r_j = c.rj;
   k.r_h = 2.0 * c.ri * c.rj / rsum;
   k.mu = cp.mu;
-  xi = {c.xi[0], c.xi[1], c.xi[2]};
-  flags = c.flags;
-  PairForce out;
-  hit = law.evaluate(cp, k, xi, flags, out);
-  f = hit ? out.force : Vec3{};
-  ti = hit ? c.ri * out.arm : Vec3{};
-  tj = hit ? c.rj * out.arm : Vec3{};
+  Vec3 arm;
+  evaluate_reference(law, cp, k, c, xi, flags, hit, f, arm);
+  ti = c.ri * arm;
+  tj = c.rj * arm;
 }
 
 /// Scalar reference for a wall: the kinematics of PairLoop::wall (n, delta given).
@@ -99,12 +110,9 @@ void scalar_wall(const Law& law, const ContactParams& cp, const Case& c, const V
   k.r_j = 0.0;
   k.r_h = 2.0 * c.ri;
   k.mu = cp.mu_wall;
-  xi = {c.xi[0], c.xi[1], c.xi[2]};
-  flags = c.flags;
-  PairForce out;
-  hit = law.evaluate(cp, k, xi, flags, out);
-  f = hit ? out.force : Vec3{};
-  ti = hit ? c.ri * out.arm : Vec3{};
+  Vec3 arm;
+  evaluate_reference(law, cp, k, c, xi, flags, hit, f, arm);
+  ti = c.ri * arm;
 }
 
 struct Tally {
