@@ -262,9 +262,10 @@ int main(int argc, char** argv) {
           100 * r.times.neighbor / total, 100 * r.times.integrate / total,
           100 * r.times.other / total);
       std::printf(
-          "  %.2f contacts per particle, %llu rebuilds, %llu missed contacts, "
-          "threads %d, model %s",
-          r.contacts_per_particle, static_cast<unsigned long long>(r.rebuilds),
+          "  %.2f contacts per particle (%.2f list entries), %llu rebuilds, %llu missed "
+          "contacts, threads %d, model %s",
+          r.contacts_per_particle, r.entries_per_particle,
+          static_cast<unsigned long long>(r.rebuilds),
           static_cast<unsigned long long>(r.missed_contacts), bopt.threads, bopt.model.c_str());
       if (bopt.model == "capillary")
         std::printf(", %llu bridges", static_cast<unsigned long long>(r.bridges));

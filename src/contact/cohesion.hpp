@@ -104,6 +104,9 @@ struct CapillaryBridge {
   /// Bridge force in contact (s <= 0), "f_m" of the pair.
   double contact_force(const PairKinematics& k) const { return Shape::force(p, k, 0.0); }
 
+  /// Without a bridge, a pair apart gets none unless bridges form at a distance.
+  bool apart_without_state_is_idle() const { return p.form_on != BridgeFormation::distance; }
+
   /// Attractive force of the pair's bridge; runs the life cycle on the `bridge` flag.
   double force(const PairKinematics& k, std::uint8_t& flags) const {
     if (k.is_wall() && !p.walls) return 0.0;
@@ -172,6 +175,10 @@ struct TensileBond {
   }
   bool holds_contact(const PairKinematics&, std::uint8_t flags) const {
     return (flags & pair_flag::bond) != 0;
+  }
+  /// A pair without state has no bond (bonds form only at a chosen stage, never in the loop).
+  bool apart_without_state_is_idle() const {
+    return cohesion_hooks::apart_without_state_is_idle(inner);
   }
   bool allow_tension(std::uint8_t flags) const { return (flags & pair_flag::bond) != 0; }
   double tangential_cap(const PairKinematics& k, std::uint8_t flags, double fn,

@@ -14,7 +14,10 @@
 ///  - `tangential_cap(k, flags, fn, f_attr)`: the Coulomb limit F_crit [mu max(fn, 0)];
 ///  - `release(k, flags, fn, sliding)`: after the contact forces are known, whether the cohesive
 ///    state breaks under them (it clears its flag and returns true); the pair is then evaluated
-///    again, in the same step, from the same history, without that state [false].
+///    again, in the same step, from the same history, without that state [false];
+///  - `apart_without_state_is_idle()`: a pair that does not touch and has no state (flags 0,
+///    hence xi = 0) gets no force and keeps no state, whatever its gap; the force loops then skip
+///    such pairs without evaluating them [true].
 /// Damping never depends on the cohesive force (PHYSICS §5.6).
 /// The force loops (engine/forces.hpp) are written once and instantiated per law; there are no
 /// per-pair virtual calls. Conventions (PHYSICS.md, header): n points from i to j, overlap
@@ -162,6 +165,14 @@ double tangential_cap(const C& c, const PairKinematics& k, std::uint8_t flags, d
   }
 }
 template <class C>
+bool apart_without_state_is_idle(const C& c) {
+  if constexpr (requires { c.apart_without_state_is_idle(); }) {
+    return c.apart_without_state_is_idle();
+  } else {
+    return true;
+  }
+}
+template <class C>
 bool release(const C& c, const PairKinematics& k, std::uint8_t& flags, double fn, bool sliding) {
   if constexpr (requires { c.release(k, flags, fn, sliding); }) {
     return c.release(k, flags, fn, sliding);
@@ -181,6 +192,10 @@ struct PairLaw {
   static constexpr bool needs_history = Tangential::needs_history;
   /// Largest gap at which this law can still act.
   double range() const { return cohesion.range(); }
+  /// A pair apart (delta <= 0) with flags 0 is left as it is and gets no force (see the hook).
+  bool apart_without_state_is_idle() const {
+    return cohesion_hooks::apart_without_state_is_idle(cohesion);
+  }
 
   /// Full pair evaluation. Returns false when the pair does not interact (nothing to add).
   /// `flags` and `xi` are the pair's persistent state.

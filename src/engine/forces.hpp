@@ -76,6 +76,19 @@ struct PairLoop {
   ForcePartition& part;
   KickParams kick;
 
+  /// Pairs apart with no state are skipped when the law leaves them idle (capillary bridges that
+  /// form on contact only: the pairs within the bridge range that have none). The test is
+  /// d^2 > (R_i + R_j)^2 (1 + 1e-12): a skipped pair certainly has delta = R_i + R_j - d <= 0 in
+  /// the law's own arithmetic, so skipping it changes no sum and no state (bitwise).
+  static constexpr double apart_margin = 1.0 + 1e-12;
+  bool skip_idle() const {
+    if constexpr (Law::cohesion_type::beyond_contact) {
+      return law.apart_without_state_is_idle();
+    } else {
+      return false;  // range 0: the range test already drops every pair apart
+    }
+  }
+
   void zero(std::size_t a, std::size_t b) const {
     for (auto* v : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz})
       std::fill(v->begin() + static_cast<std::ptrdiff_t>(a),
@@ -147,6 +160,7 @@ struct PairLoop {
                             std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
                             std::uint32_t defer0, ChunkStats& st) const {
     const double range = law.range();
+    const bool idle = skip_idle();
     double* __restrict fx = p.fx.data();
     double* __restrict fy = p.fy.data();
     double* __restrict fz = p.fz.data();
@@ -191,7 +205,7 @@ struct PairLoop {
         PairKinematics k;
         PairForce out;
         bool hit = false;
-        if (d2 >= reach * reach) {
+        if (d2 >= reach * reach || (idle && flg[e] == 0 && d2 > rsum * rsum * apart_margin)) {
           if (flg[e]) {
             flg[e] = 0;  // out of range: contact and any bridge are gone
             hist[e] = Vec3{};
@@ -278,6 +292,7 @@ struct PairLoop {
   std::size_t fill(FillCursor& cur, std::uint32_t row1, batch::PairBatch& b, LaneIndex& li) const {
     constexpr std::size_t cap = batch::PairBatch::capacity;
     const double range = law.range();
+    const bool idle = skip_idle();
     const double* __restrict px = p.x.data();
     const double* __restrict py = p.y.data();
     const double* __restrict pz = p.z.data();
@@ -304,7 +319,9 @@ struct PairLoop {
         const double d2 = dx * dx + dy * dy + dz * dz;
         const double rsum = ri + rad[j];
         const double reach = rsum + range;
-        const bool out = d2 >= reach * reach;
+        bool out = d2 >= reach * reach;
+        if constexpr (Law::cohesion_type::beyond_contact)
+          out |= idle & (flg[e] == 0) & (d2 > rsum * rsum * apart_margin);
         std::uint32_t slot = no_slot;
         if constexpr (Parallel) {
           if (band[j]) slot = defer_slot[dc++];

@@ -179,6 +179,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
   r.times.other = std::max(0.0, r.seconds - r.times.forces - r.times.neighbor - r.times.integrate);
   r.contacts_per_particle =
       2.0 * static_cast<double>(sys.contact_stats().touching) / static_cast<double>(r.n);
+  r.entries_per_particle = static_cast<double>(sys.neighbors.size()) / static_cast<double>(r.n);
   r.rebuilds = sys.neighbors.stats.builds - builds0;
   r.missed_contacts = sys.neighbors.stats.missed_contacts;
   r.bridges = sys.contact_stats().bridges;

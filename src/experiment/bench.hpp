@@ -27,6 +27,7 @@ struct BenchResult {
   double particle_steps_per_s = 0;
   PhaseTimes times;
   double contacts_per_particle = 0;
+  double entries_per_particle = 0;  // half neighbour-list entries per particle
   std::uint64_t rebuilds = 0;
   std::uint64_t missed_contacts = 0;
   double prepare_seconds = 0;
