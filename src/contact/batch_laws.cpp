@@ -256,14 +256,15 @@ TILTDEM_AI void lanes(const LawParams& p, B& b, std::size_t k, std::size_t n, Co
     const M rupt = alive & (s >= s_rupt);
     flags &= ~(rupt & bridge);
     const V shape = (p.fm_per_rh * r_h) * (1.0 - vmax0<W>(s) * p.inv_delta0);
-    f_attr = sel<W>(alive & ~rupt, shape, zero);
+    const M live = alive & ~rupt;
+    f_attr = sel<W>(live, shape, zero);
   }
 
   // PairLaw::evaluate_with.
   const M touching = delta > zero;
   // Out of contact: flags lose touching/sliding, xi = 0, the bridge force alone (if any).
   const M flags_nc = flags & ~(f_touching | f_sliding);
-  const M hit_nc = f_attr != zero;
+  const M hit_nc = ~(f_attr == zero);  // f_attr != 0 (NaN included), without GCC 12's per-lane !=
   // In contact.
   const V vn = vcx * nx + vcy * ny + vcz * nz;  // dot(vc, n)
   const V vtx = vcx - nx * vn, vty = vcy - ny * vn, vtz = vcz - nz * vn;
@@ -302,23 +303,26 @@ TILTDEM_AI void lanes(const LawParams& p, B& b, std::size_t k, std::size_t n, Co
 
   const M hit = touching | hit_nc;
   const M fl = touching ? flags_c : flags_nc;
-  // Force and arm of the interacting lanes; exactly +0 elsewhere (the engine adds them).
-  const V ffx = sel<W>(touching, fcx, nx * f_attr);
-  const V ffy = sel<W>(touching, fcy, ny * f_attr);
-  const V ffz = sel<W>(touching, fcz, nz * f_attr);
+  // Force and arm of the interacting lanes; exactly +0 elsewhere (the engine adds them). Every
+  // select is on one comparison (GCC 12 blends lane by lane, with branches, on `touching |
+  // hit_nc`): lanes apart get the bridge force where hit_nc, else +0; the arm is +0 apart, and
+  // R * (+0) = +0, so the torques need no select of their own.
+  const V ffx = sel<W>(touching, fcx, sel<W>(hit_nc, nx * f_attr, zero));
+  const V ffy = sel<W>(touching, fcy, sel<W>(hit_nc, ny * f_attr, zero));
+  const V ffz = sel<W>(touching, fcz, sel<W>(hit_nc, nz * f_attr, zero));
   const V arx = sel<W>(touching, acx, zero), ary = sel<W>(touching, acy, zero);
   const V arz = sel<W>(touching, acz, zero);
-  store<W>(b.fx + k, sel<W>(hit, ffx, zero));
-  store<W>(b.fy + k, sel<W>(hit, ffy, zero));
-  store<W>(b.fz + k, sel<W>(hit, ffz, zero));
+  store<W>(b.fx + k, ffx);
+  store<W>(b.fy + k, ffy);
+  store<W>(b.fz + k, ffz);
   // torques R_i arm and R_j arm (the scalar `ri * out.arm.x`, `k.r_j * out.arm.x`)
-  store<W>(b.tix + k, sel<W>(hit, ri * arx, zero));
-  store<W>(b.tiy + k, sel<W>(hit, ri * ary, zero));
-  store<W>(b.tiz + k, sel<W>(hit, ri * arz, zero));
+  store<W>(b.tix + k, ri * arx);
+  store<W>(b.tiy + k, ri * ary);
+  store<W>(b.tiz + k, ri * arz);
   if constexpr (!wall) {
-    store<W>(b.tjx + k, sel<W>(hit, rj * arx, zero));
-    store<W>(b.tjy + k, sel<W>(hit, rj * ary, zero));
-    store<W>(b.tjz + k, sel<W>(hit, rj * arz, zero));
+    store<W>(b.tjx + k, rj * arx);
+    store<W>(b.tjy + k, rj * ary);
+    store<W>(b.tjz + k, rj * arz);
   }
   store<W>(b.xix + k, sel<W>(touching, cxix, zero));
   store<W>(b.xiy + k, sel<W>(touching, cxiy, zero));
