@@ -98,8 +98,8 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
                  const double* __restrict fy, const double* __restrict fz,
                  const double* __restrict tx, const double* __restrict ty,
                  const double* __restrict tz, const double* __restrict inv_mass,
-                 const double* __restrict inv_inertia, const double* __restrict bx,
-                 const double* __restrict by, const double* __restrict bz) {
+                 const double* __restrict inv_inertia, const float* __restrict bx,
+                 const float* __restrict by, const float* __restrict bz) {
   const double h = 0.5 * dt;
   for (std::size_t i = a; i < b; ++i) {
     const double im = inv_mass[i], ii = inv_inertia[i];
@@ -125,7 +125,7 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
 }
 
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
-                  const double* bx, const double* by, const double* bz) {
+                  const float* bx, const float* by, const float* bz) {
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
                           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
                           p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
@@ -140,9 +140,9 @@ void System::step(const Vec3& gravity_next) {
   const std::size_t n = p.size();
   const Vec3 g = gravity_;
   const bool track = neighbors.bx.size() == n && neighbors.built_size() == n;
-  const double* bx = track ? neighbors.bx.data() : nullptr;
-  const double* by = track ? neighbors.by.data() : nullptr;
-  const double* bz = track ? neighbors.bz.data() : nullptr;
+  const float* bx = track ? neighbors.bx.data() : nullptr;
+  const float* by = track ? neighbors.by.data() : nullptr;
+  const float* bz = track ? neighbors.bz.data() : nullptr;
   // First half kick + drift, and the largest displacement since the last build.
   double max_d2 = 0.0;
   const int t = usable_threads(threads);

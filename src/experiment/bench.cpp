@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "core/memory.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/h5file.hpp"
@@ -40,9 +41,9 @@ Config bench_config(std::size_t n, std::uint64_t seed) {
 }
 
 /// `k` x `k` copies of the settled packing of `base` side by side (in x and y) in the box of
-/// `model`, with their contact history; ids are renumbered.
-void tile_packing(const System& base, double lx, double ly, int k, const Model& model,
-                  System& out) {
+/// `model`, with their contact history; ids are renumbered. `base` is emptied (and its memory
+/// returned) before the large list is built, so that it does not count in the peak.
+void tile_packing(System&& base, double lx, double ly, int k, const Model& model, System& out) {
   const Particles& b = base.particles;
   Particles& q = out.particles;
   const std::size_t nb = b.size();
@@ -60,24 +61,24 @@ void tile_packing(const System& base, double lx, double ly, int k, const Model& 
       q.set_omega(s, b.omega(i));
     }
   }
+  // The tangential springs and flags of the base packing's pairs, for every tile.
+  const std::vector<NeighborList::PairRecord> pairs = base.neighbors.pair_records();
+  base = System{};
+  release_free_memory();
   out.initialize(model.gravity(0.0));
-  // Copy the tangential springs and flags of the base packing's pairs into every tile.
   NeighborList& nl = out.neighbors;
-  const NeighborList& bl = base.neighbors;
   for (int t = 0; t < k * k; ++t) {
     const auto off = static_cast<std::uint32_t>(nb * static_cast<std::size_t>(t));
-    for (std::uint32_t i = 0; i + 1 < bl.offset.size(); ++i)
-      for (std::uint32_t e = bl.offset[i]; e < bl.offset[i + 1]; ++e) {
-        if (bl.flags[e] == 0 && bl.xi[e] == Vec3{}) continue;
-        const std::uint32_t r = i + off, j = bl.partner[e] + off;
-        const auto* first = nl.partner.data() + nl.offset[r];
-        const auto* last = nl.partner.data() + nl.offset[r + 1];
-        const auto* it = std::lower_bound(first, last, j);
-        if (it == last || *it != j) continue;
-        const auto f = static_cast<std::size_t>(it - nl.partner.data());
-        nl.xi[f] = bl.xi[e];
-        nl.flags[f] = bl.flags[e];
-      }
+    for (const NeighborList::PairRecord& rec : pairs) {
+      const std::uint32_t r = rec.i + off, j = rec.j + off;
+      const auto* first = nl.partner.data() + nl.offset[r];
+      const auto* last = nl.partner.data() + nl.offset[r + 1];
+      const auto* it = std::lower_bound(first, last, j);
+      if (it == last || *it != j) continue;
+      const auto f = static_cast<std::size_t>(it - nl.partner.data());
+      nl.xi[f] = rec.xi;
+      nl.flags[f] = rec.flags;
+    }
   }
   out.recompute_forces();
 }
@@ -141,7 +142,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
     tiled_model = build_model(tcfg);
     System tiled =
         make_system(tiled_model, static_cast<int>(tcfg.integer("neighbor.sort_interval")));
-    tile_packing(sys, model.box.lx, model.box.ly, opt.tile, tiled_model, tiled);
+    tile_packing(std::move(sys), model.box.lx, model.box.ly, opt.tile, tiled_model, tiled);
     sys = std::move(tiled);
     m = &tiled_model;
     if (log)

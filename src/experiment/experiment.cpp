@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "core/interrupt.hpp"
+#include "core/memory.hpp"
 #include "io/atomic_file.hpp"
 #include "io/h5file.hpp"
 #include "io/state_io.hpp"
@@ -278,7 +279,8 @@ PrepareReport prepare_packing(const Config& cfg, const std::string& path, const 
   return rep;
 }
 
-void load_packing(const std::string& path, const Model& model, System& sys) {
+namespace {
+void load_packing_state(const std::string& path, const Model& model, System& sys) {
   const StateData d = read_state_file(path, StateKind::packing);
   const double L = d.attribute<double>("/units/length") / model.units.length;
   const double M = d.attribute<double>("/units/mass") / model.units.mass;
@@ -307,6 +309,12 @@ void load_packing(const std::string& path, const Model& model, System& sys) {
                       "tilt it with the box it was prepared in (box.length, box.width)");
   sys.time = 0.0;
   sys.step_count = 0;
+}
+}  // namespace
+
+void load_packing(const std::string& path, const Model& model, System& sys) {
+  load_packing_state(path, model, sys);
+  release_free_memory();  // the file's temporaries are gone: before the list is built
   sys.invalidate_neighbors();
   sys.initialize(model.gravity(0.0));
 }
@@ -458,6 +466,7 @@ void Experiment::run() {
   log(model_.describe());
   log(model_.cohesion_line());
   bool resumed = opt_.resume && try_resume();
+  if (resumed) release_free_memory();  // the checkpoint's temporaries
   if (!resumed) start_fresh();
   write_file_atomic((dir() / "config.toml").string(), cfg_.to_toml());
   if (phase_ == Phase::settle) {

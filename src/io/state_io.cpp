@@ -6,8 +6,10 @@ namespace tiltdem {
 
 namespace {
 
-std::vector<double> interleave(const std::vector<double>& a, const std::vector<double>& b,
-                               const std::vector<double>& c) {
+/// (x, y, z) triples in double, from double or float arrays.
+template <class T>
+std::vector<double> interleave(const std::vector<T>& a, const std::vector<T>& b,
+                               const std::vector<T>& c) {
   std::vector<double> out(3 * a.size());
   for (std::size_t i = 0; i < a.size(); ++i) {
     out[3 * i] = a[i];
@@ -17,14 +19,15 @@ std::vector<double> interleave(const std::vector<double>& a, const std::vector<d
   return out;
 }
 
-void split(const std::vector<double>& v, std::vector<double>& a, std::vector<double>& b,
-           std::vector<double>& c) {
+/// The inverse; float arrays get the nearest float (exact for what interleave wrote).
+template <class T>
+void split(const std::vector<double>& v, std::vector<T>& a, std::vector<T>& b, std::vector<T>& c) {
   const std::size_t n = v.size() / 3;
   a.resize(n), b.resize(n), c.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    a[i] = v[3 * i];
-    b[i] = v[3 * i + 1];
-    c[i] = v[3 * i + 2];
+    a[i] = static_cast<T>(v[3 * i]);
+    b[i] = static_cast<T>(v[3 * i + 1]);
+    c[i] = static_cast<T>(v[3 * i + 2]);
   }
 }
 

@@ -57,6 +57,15 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   const int chunks = static_cast<int>(
       std::clamp<std::size_t>(n / 64, 1, static_cast<std::size_t>(threads < 1 ? 1 : threads)));
 
+  // 0. The build positions, rounded to float; everything below that decides which pairs are
+  //    listed uses them (qx, qy, qz), never the exact positions.
+  bx.assign(p.x.begin(), p.x.end());
+  by.assign(p.y.begin(), p.y.end());
+  bz.assign(p.z.begin(), p.z.end());
+  const float* __restrict qx = bx.data();
+  const float* __restrict qy = by.data();
+  const float* __restrict qz = bz.data();
+
   // 1. The previous entries in the current numbering. Without renumbering the arrays are used
   //    in place; otherwise they are remapped (pairs seen from the other side flip xi) into rows
   //    of the new numbering, and the originals released before the new list is allocated.
@@ -147,9 +156,10 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   double hi[3] = {-lo[0], -lo[1], -lo[2]};
   for (std::size_t i = 0; i < n; ++i) {
     rmax = std::max(rmax, p.radius[i]);
-    lo[0] = std::min(lo[0], p.x[i]), hi[0] = std::max(hi[0], p.x[i]);
-    lo[1] = std::min(lo[1], p.y[i]), hi[1] = std::max(hi[1], p.y[i]);
-    lo[2] = std::min(lo[2], p.z[i]), hi[2] = std::max(hi[2], p.z[i]);
+    const double x = qx[i], y = qy[i], z = qz[i];
+    lo[0] = std::min(lo[0], x), hi[0] = std::max(hi[0], x);
+    lo[1] = std::min(lo[1], y), hi[1] = std::max(hi[1], y);
+    lo[2] = std::min(lo[2], z), hi[2] = std::max(hi[2], z);
   }
   const double cut_extra = range + skin;
   const double cell = std::max(2.0 * rmax + cut_extra, 1e-12);
@@ -176,7 +186,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
     std::vector<std::uint32_t> cell_of(n);
     for (std::size_t i = 0; i < n; ++i) {
       const long c =
-          (cell_coord(p.z[i], 2) * nc[1] + cell_coord(p.y[i], 1)) * nc[0] + cell_coord(p.x[i], 0);
+          (cell_coord(qz[i], 2) * nc[1] + cell_coord(qy[i], 1)) * nc[0] + cell_coord(qx[i], 0);
       cell_of[i] = static_cast<std::uint32_t>(c);
       ++cell_start_[c + 1];
     }
@@ -203,7 +213,8 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
     std::vector<std::uint32_t> row;
     for (std::size_t i = bounds[u]; i < bounds[u + 1]; ++i) {
       row.clear();
-      const long cx = cell_coord(p.x[i], 0), cy = cell_coord(p.y[i], 1), cz = cell_coord(p.z[i], 2);
+      const long cx = cell_coord(qx[i], 0), cy = cell_coord(qy[i], 1), cz = cell_coord(qz[i], 2);
+      const double xi_ = qx[i], yi = qy[i], zi = qz[i];
       for (long z = std::max(0L, cz - 1); z <= std::min(nc[2] - 1, cz + 1); ++z)
         for (long y = std::max(0L, cy - 1); y <= std::min(nc[1] - 1, cy + 1); ++y)
           for (long x = std::max(0L, cx - 1); x <= std::min(nc[0] - 1, cx + 1); ++x) {
@@ -211,7 +222,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
             for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
               const std::uint32_t j = cell_items_[k];
               if (j <= i) continue;
-              const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+              const double dx = qx[j] - xi_, dy = qy[j] - yi, dz = qz[j] - zi;
               const double rc = p.radius[i] + p.radius[j] + cut_extra;
               if (dx * dx + dy * dy + dz * dz < rc * rc) row.push_back(j);
             }
@@ -222,22 +233,30 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
     }
   });
   for (std::size_t i = 0; i < n; ++i) new_offset[i + 1] += new_offset[i];
+  // Peak memory: the cell grid and the per-chunk partner lists are released before the pair
+  // state arrays are allocated (a first build then peaks at the final size).
+  std::vector<std::uint32_t>().swap(cell_start_);
+  std::vector<std::uint32_t>().swap(cell_items_);
   std::vector<std::uint32_t> new_partner(new_offset[n]);
+  ThreadTeam::shared().run(chunks, [&](int t) {
+    const auto u = static_cast<std::size_t>(t);
+    std::copy(found[u].begin(), found[u].end(),
+              new_partner.begin() + static_cast<std::ptrdiff_t>(new_offset[bounds[u]]));
+    std::vector<std::uint32_t>().swap(found[u]);
+  });
   std::vector<Vec3> new_xi(new_offset[n]);
   std::vector<std::uint8_t> new_flags(new_offset[n]);
   std::vector<BuildCounts> counts(static_cast<std::size_t>(chunks));
   ThreadTeam::shared().run(chunks, [&](int t) {
     const auto u = static_cast<std::size_t>(t);
     BuildCounts& cnt = counts[u];
-    const std::uint32_t* src = found[u].data();
     for (std::size_t i = bounds[u]; i < bounds[u + 1]; ++i) {
       std::uint32_t q = new_offset[i];
       const std::uint32_t q1 = new_offset[i + 1];
       std::uint32_t o = 0, o1 = 0;
       if (i < old.rows) o = old.off[i], o1 = old.off[i + 1];
       for (; q < q1; ++q) {
-        const std::uint32_t j = *src++;
-        new_partner[q] = j;
+        const std::uint32_t j = new_partner[q];
         while (o < o1 && old.partner[o] < j) {
           if (old.flags[o] & persistent_flags) ++cnt.lost;
           ++o;
@@ -259,7 +278,6 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
       for (; o < o1; ++o)
         if (old.flags[o] & persistent_flags) ++cnt.lost;
     }
-    std::vector<std::uint32_t>().swap(found[u]);
   });
   for (std::size_t i = n; i < old.rows; ++i)  // rows of particles that are gone
     for (std::uint32_t o = old.off[i]; o < old.off[i + 1]; ++o)
@@ -268,9 +286,6 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
     stats.missed_contacts += c.missed;
     stats.lost_states += c.lost;
   }
-  // The cell grid is rebuilt from scratch every time: release it (memory per particle).
-  std::vector<std::uint32_t>().swap(cell_start_);
-  std::vector<std::uint32_t>().swap(cell_items_);
   offset = std::move(new_offset);
   partner = std::move(new_partner);
   xi = std::move(new_xi);
@@ -283,7 +298,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   std::vector<Vec3> nwx;
   std::size_t ow = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const Vec3 pos = p.pos(i);
+    const Vec3 pos{qx[i], qy[i], qz[i]};
     for (std::size_t w = 0; w < walls.size(); ++w) {
       if (walls[w].distance(pos) >= p.radius[i] + cut_extra) continue;
       const std::uint64_t key =
@@ -306,9 +321,6 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   wall_xi = std::move(nwx);
   wall_flags = std::move(nwf);
 
-  bx = p.x;
-  by = p.y;
-  bz = p.z;
   built_n_ = n;
   ++generation_;
   ++stats.builds;

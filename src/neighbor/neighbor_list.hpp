@@ -76,7 +76,8 @@ class NeighborList {
   /// Pairs whose state is not zero.
   std::vector<PairRecord> pair_records() const;
   std::vector<PairRecord> wall_records() const;
-  /// Rebuilds exactly the list that was built from positions (bx, by, bz), then puts the given
+  /// Rebuilds exactly the list that was built from positions (bx, by, bz) (the build rounds them
+  /// to float, which leaves the values a checkpoint stored as they are), then puts the given
   /// pair states back; with the build positions of a checkpoint this reproduces the list of the
   /// uninterrupted run, so a resumed run is bitwise identical.
   void restore(const Particles& p, std::span<const Wall> walls, std::span<const double> bx_,
@@ -85,8 +86,10 @@ class NeighborList {
   std::size_t size() const { return partner.size(); }
   std::size_t built_size() const { return built_n_; }
 
-  // Positions at the last build (for the rebuild trigger).
-  std::vector<double> bx, by, bz;
+  // Positions at the last build, rounded to float: the list is built from these (not from the
+  // exact positions) and the rebuild trigger measures displacements from them, so the Verlet
+  // guarantee holds exactly as with double; 12 bytes per particle less (docs/performance.md).
+  std::vector<float> bx, by, bz;
 
  private:
   std::size_t built_n_ = static_cast<std::size_t>(-1);
