@@ -61,6 +61,7 @@ struct KickParams {
   double h = 0.0;  // dt / 2
   Vec3 g{};
   bool freeze = false;
+  bool zeroed = false;  // the force and torque arrays are zero already (System::step's drift)
 };
 
 /// The force loop over rows [row0, row1) and their walls. `Parallel`: rows of one chunk of a
@@ -555,7 +556,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
-    loop.zero(0, n);
+    if (!kick.zeroed) loop.zero(0, n);
     loop.run_rows(0, n, 0, nw, 0, 0, 0, cs[0]);
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
@@ -563,7 +564,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
     // Phase A: every chunk's rows; phase B (after all of A): band particles.
     ThreadTeam::shared().run(chunks, [&](int c) {
       const auto u = static_cast<std::size_t>(c);
-      loop.zero(part.row_begin[u], part.row_begin[u + 1]);
+      if (!kick.zeroed) loop.zero(part.row_begin[u], part.row_begin[u + 1]);
       loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
                     part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
                     part.defer_begin[u], cs[u]);

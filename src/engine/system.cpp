@@ -49,11 +49,12 @@ void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
   times_.neighbor += seconds_since(t0);
 }
 
-void System::compute_forces(bool kick, bool freeze) {
+void System::compute_forces(bool kick, bool freeze, bool zeroed) {
   const auto t0 = Clock::now();
   detail::KickParams kp;
   kp.on = kick;
   kp.freeze = freeze;
+  kp.zeroed = zeroed;
   kp.h = 0.5 * dt;
   kp.g = gravity_;
   const int t = usable_threads(threads);
@@ -83,10 +84,12 @@ void System::recompute_forces() {
 
 namespace {
 
-/// First half kick + drift of particles [a, b); returns the largest squared displacement since
-/// the last neighbour build (when `bx` is not null), the quantity NeighborList::needs_rebuild
-/// compares with (skin/2)^2, with the same arithmetic. Compiled for AVX-512, AVX2 and baseline
-/// x86-64 (chosen at load time; element-wise IEEE arithmetic, so the results are the same).
+/// First half kick + drift of particles [a, b), the forces and torques zeroed once used (the
+/// force loop then needs no pass of its own to clear them); returns the largest squared
+/// displacement since the last neighbour build (when `bx` is not null), the quantity
+/// NeighborList::needs_rebuild compares with (skin/2)^2, with the same arithmetic. Compiled for
+/// AVX-512, AVX2 and baseline x86-64 (chosen at load time; element-wise IEEE arithmetic, so the
+/// results are the same).
 #if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH) && !defined(__AVX2__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
@@ -94,10 +97,9 @@ double
 kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __restrict x,
                  double* __restrict y, double* __restrict z, double* __restrict vx,
                  double* __restrict vy, double* __restrict vz, double* __restrict wx,
-                 double* __restrict wy, double* __restrict wz, const double* __restrict fx,
-                 const double* __restrict fy, const double* __restrict fz,
-                 const double* __restrict tx, const double* __restrict ty,
-                 const double* __restrict tz, const double* __restrict inv_mass,
+                 double* __restrict wy, double* __restrict wz, double* __restrict fx,
+                 double* __restrict fy, double* __restrict fz, double* __restrict tx,
+                 double* __restrict ty, double* __restrict tz, const double* __restrict inv_mass,
                  const double* __restrict inv_inertia, const float* __restrict bx,
                  const float* __restrict by, const float* __restrict bz) {
   const double h = 0.5 * dt;
@@ -112,6 +114,7 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
     x[i] += dt * vx[i];
     y[i] += dt * vy[i];
     z[i] += dt * vz[i];
+    fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
   }
   double m = 0.0;
   if (bx != nullptr) {
@@ -172,7 +175,7 @@ void System::step(const Vec3& gravity_next) {
   // Forces of the new positions, and the second half kick with the gravity of the new time.
   contact.dt = dt;
   gravity_ = gravity_next;
-  compute_forces(true);
+  compute_forces(true, false, true);  // kick_drift zeroed the forces
   time += dt;
   ++step_count;
 }

@@ -88,8 +88,9 @@ class System {
  private:
   /// Contact forces of the current state; with `kick`, also the second half kick with
   /// gravity_ (done per particle inside the force loop); with `freeze`, springs of touching
-  /// pairs keep their value (see compute_forces_frozen).
-  void compute_forces(bool kick = false, bool freeze = false);
+  /// pairs keep their value (see compute_forces_frozen); `zeroed`: the force arrays are zero
+  /// already (step's drift cleared them).
+  void compute_forces(bool kick = false, bool freeze = false, bool zeroed = false);
   /// Forces of the current state without advancing the contact history (state restored).
   void compute_forces_frozen();
   /// Sets neighbors.range from the law; invalidates the list when it changes.

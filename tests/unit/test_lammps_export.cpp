@@ -213,9 +213,13 @@ Trajectory run_lammps(const Case& c, const Particles& start, long steps, long ev
                           "' -in in.test -log log.lammps -screen none -nocite > lmp.out 2>&1";
   const int rc = std::system(cmd.c_str());
   if (rc != 0) {
-    std::ifstream log(dir.path / "log.lammps");
     std::stringstream ss;
-    ss << log.rdbuf();
+    for (const char* name : {"log.lammps", "lmp.out"}) {  // lmp.out: MPI start-up errors
+      std::ifstream f(dir.path / name);
+      ss << "--- " << name << ":\n";
+      if (f && f.peek() != std::ifstream::traits_type::eof()) ss << f.rdbuf();
+      ss << "\n";
+    }
     ADD_FAILURE() << "LAMMPS failed (" << rc << "):\n" << ss.str();
     return {};
   }
