@@ -89,6 +89,13 @@ struct PairLoop {
       return false;  // range 0: the range test already drops every pair apart
     }
   }
+  /// The range test of both loops: the pair is beyond the law's reach (its state, if any, is then
+  /// reset), or apart with no state and skipped (`idle` = skip_idle()). Bitwise operators: the
+  /// batched fill appends without branches.
+  static bool out_of_reach(double d2, double rsum, double range, std::uint8_t flags, bool idle) {
+    const double reach = rsum + range;
+    return (d2 >= reach * reach) | (idle & (flags == 0) & (d2 > rsum * rsum * apart_margin));
+  }
 
   void zero(std::size_t a, std::size_t b) const {
     for (auto* v : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz})
@@ -202,11 +209,10 @@ struct PairLoop {
         const double d2 = dx * dx + dy * dy + dz * dz;
         const double rj = rad[j];
         const double rsum = ri + rj;
-        const double reach = rsum + range;
         PairKinematics k;
         PairForce out;
         bool hit = false;
-        if (d2 >= reach * reach || (idle && flg[e] == 0 && d2 > rsum * rsum * apart_margin)) {
+        if (out_of_reach(d2, rsum, range, flg[e], idle)) {
           if (flg[e]) {
             flg[e] = 0;  // out of range: contact and any bridge are gone
             hist[e] = Vec3{};
@@ -319,10 +325,7 @@ struct PairLoop {
         const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
         const double d2 = dx * dx + dy * dy + dz * dz;
         const double rsum = ri + rad[j];
-        const double reach = rsum + range;
-        bool out = d2 >= reach * reach;
-        if constexpr (Law::cohesion_type::beyond_contact)
-          out |= idle & (flg[e] == 0) & (d2 > rsum * rsum * apart_margin);
+        const bool out = out_of_reach(d2, rsum, range, flg[e], idle);
         std::uint32_t slot = no_slot;
         if constexpr (Parallel) {
           if (band[j]) slot = defer_slot[dc++];

@@ -9,18 +9,14 @@
 #include "contact/cohesion.hpp"
 #include "engine/system.hpp"
 #include "prepare/humidify.hpp"
+#include "support/dem_scenes.hpp"
 
 using namespace tiltdem;
+using tiltdem::test::glass_units;
 
 namespace {
 
 constexpr double rho_unit = 6.0 / std::numbers::pi;  // m = 1 for D = 1
-
-Units glass_units() {
-  const double d = 1e-3, rho = 2500.0, g = 9.81;
-  const double m = std::numbers::pi / 6.0 * d * d * d * rho;
-  return Units::from_physical(d, rho, 2e5 * m * g / d);
-}
 
 /// Two unit spheres along x with imposed velocities (1/m = 0), sphere 1 at +x.
 struct BondedPair {

@@ -18,8 +18,10 @@
 #include "contact/cohesion.hpp"
 #include "engine/system.hpp"
 #include "prepare/humidify.hpp"
+#include "support/dem_scenes.hpp"
 
 using namespace tiltdem;
+using tiltdem::test::glass_units;
 
 namespace {
 
@@ -27,11 +29,6 @@ constexpr double pi = std::numbers::pi;
 constexpr double rho_unit = 6.0 / pi;  // reduced density giving m = 1 for D = 1
 
 // 1 mm glass beads, kappa = 2e5: the default physical set-up (PHYSICS §1).
-Units glass_units() {
-  const double d = 1e-3, rho = 2500.0, g = 9.81;
-  const double m = pi / 6.0 * d * d * d * rho;
-  return Units::from_physical(d, rho, 2e5 * m * g / d);
-}
 
 /// The pair geometry a cohesion policy sees (no velocities).
 PairKinematics pair_at_gap(double r_i, double r_j, double gap) {

@@ -100,14 +100,7 @@ TEST(Determinism, trajectory_does_not_depend_on_memory_order) {
   }
 }
 
-namespace {
-
-template <class T>
-bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 TEST(Determinism, same_configuration_gives_bitwise_identical_state) {
   System a, b;

@@ -41,17 +41,6 @@ void make_pile(System& s, int threads) {
   s.initialize(gravity);
 }
 
-Units glass_units() {
-  const double d = 1e-3, rho = 2500.0, g = 9.81;
-  const double m = std::numbers::pi / 6.0 * d * d * d * rho;
-  return Units::from_physical(d, rho, 2e5 * m * g / d);
-}
-
-template <class T>
-bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
-}
-
 /// Every state array of b equals a's, byte for byte.
 void expect_identical(const System& a, const System& b, const std::string& what) {
   const Particles &p = a.particles, &q = b.particles;

@@ -45,12 +45,10 @@ Vec3 gravity_at(std::uint64_t step) {
 /// scaled up to matter at this scene's gravity (the pile still moves and some bridges outlive
 /// their contact at the restart).
 CapillaryParams capillary_params() {
-  const double d = 1e-3, rho = 2500.0, g = 9.81;
-  const double m = std::numbers::pi / 6.0 * d * d * d * rho;
   CapillaryInputs in;
   in.humidity = 0.7;
   in.strength_scale = 20.0;
-  return make_capillary_params(in, Units::from_physical(d, rho, 2e5 * m * g / d));
+  return make_capillary_params(in, glass_units());
 }
 
 /// A System with walls, contact law, dt, sorting and cohesion set and no particles ("built the
@@ -85,11 +83,6 @@ System start(bool capillary) {
 
 void advance(System& s, int steps) {
   for (int k = 0; k < steps; ++k) s.step(gravity_at(s.step_count + 1));
-}
-
-template <class T>
-bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
 }
 
 /// Every array of the two systems, bitwise; a failure names the array.

@@ -99,4 +99,10 @@ Vec3 momentum(const Particles& p) {
   return m;
 }
 
+Units glass_units() {
+  const double d = 1e-3, rho = 2500.0, g = 9.81;
+  const double m = std::numbers::pi / 6.0 * d * d * d * rho;
+  return Units::from_physical(d, rho, 2e5 * m * g / d);
+}
+
 }  // namespace tiltdem::test

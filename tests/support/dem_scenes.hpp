@@ -2,10 +2,12 @@
 // Small scenes and measurements shared by the engine acceptance tests. Everything is in reduced
 // units with D = 1 (R = 0.5), m = 1 for a sphere of diameter 1 (density 6/pi) and k_n = 1.
 #include <cstdint>
+#include <cstring>
 #include <numbers>
 #include <vector>
 
 #include "core/rng.hpp"
+#include "core/units.hpp"
 #include "core/vec3.hpp"
 #include "engine/system.hpp"
 #include "geometry/walls.hpp"
@@ -53,5 +55,15 @@ std::vector<std::size_t> slots_by_id(const Particles& p);
 
 /// Total linear momentum.
 Vec3 momentum(const Particles& p);
+
+/// The two arrays are equal byte for byte (bitwise comparisons of states).
+template <class T>
+bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
+}
+
+/// Reduced units of 1 mm glass spheres (2500 kg/m^3) with kappa = k_n D / (m g) = 2e5, the
+/// presets' stiffness: what the cohesion tests convert their SI inputs with.
+Units glass_units();
 
 }  // namespace tiltdem::test

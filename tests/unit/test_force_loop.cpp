@@ -31,11 +31,6 @@ struct EvaluateEveryPair : CapillaryLinear {
   bool apart_without_state_is_idle() const { return false; }
 };
 
-template <class T>
-bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
-}
-
 struct Evaluated {
   System sys;
   ContactStats st;
@@ -63,12 +58,9 @@ TEST(ForceLoop, skipping_idle_pairs_changes_no_bit) {
   const Vec3 g{0.0, 0.0, -1e-3};
   s.initialize(g);
   for (int k = 0; k < 2500; ++k) s.step(g);
-  const double d = 1e-3, rho = 2500.0;
-  const double m = std::numbers::pi / 6.0 * d * d * d * rho;
   CapillaryInputs in;
   in.range_ref_fraction = 0.1;  // a long range: many pairs within it and apart
-  s.cohesion.capillary =
-      make_capillary_params(in, Units::from_physical(d, rho, 2e5 * m * 9.81 / d));
+  s.cohesion.capillary = make_capillary_params(in, glass_units());
   ASSERT_EQ(s.cohesion.capillary.form_on, BridgeFormation::contact);
   humidify(s);
   s.recompute_forces();
