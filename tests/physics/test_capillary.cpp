@@ -21,14 +21,12 @@
 #include "support/dem_scenes.hpp"
 
 using namespace tiltdem;
-using tiltdem::test::glass_units;
+using tiltdem::test::glass_units;  // 1 mm glass beads, kappa = 2e5 (PHYSICS §1)
 
 namespace {
 
 constexpr double pi = std::numbers::pi;
 constexpr double rho_unit = 6.0 / pi;  // reduced density giving m = 1 for D = 1
-
-// 1 mm glass beads, kappa = 2e5: the default physical set-up (PHYSICS §1).
 
 /// The pair geometry a cohesion policy sees (no velocities).
 PairKinematics pair_at_gap(double r_i, double r_j, double gap) {
