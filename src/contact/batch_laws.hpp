@@ -30,7 +30,8 @@ struct PairBatch {
   static constexpr std::size_t capacity = 128;  // multiple of 8
   // Inputs: geometry (j minus i), radii, masses, relative velocity v_i - v_j,
   // wsum = R_i w_i + R_j w_j.
-  alignas(64) double dx[capacity], dy[capacity], dz[capacity];
+  // (dx, dy, dz + 8: the engine's SIMD range test stores whole vectors past the last lane)
+  alignas(64) double dx[capacity + 8], dy[capacity + 8], dz[capacity + 8];
   alignas(64) double ri[capacity], rj[capacity], mi[capacity], mj[capacity];
   alignas(64) double dvx[capacity], dvy[capacity], dvz[capacity];
   alignas(64) double wsx[capacity], wsy[capacity], wsz[capacity];

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/range_test.hpp"
 #include "neighbor/neighbor_list.hpp"
 
 namespace tiltdem {
@@ -37,6 +38,9 @@ struct ForcePartition {
   std::vector<std::uint32_t> defer_slot;   // per deferred entry, in entry order: its slot
   std::vector<DeferredContribution> slots;
   std::vector<RowSum> own;  // per band particle
+  std::vector<PosR> posr;   // per particle, (x, y, z, R) of this step (engine/range_test.hpp)
+  /// The batched force loop reads `posr` (this CPU runs the AVX-512 range test).
+  static bool wants_posr() { return range_test::avx512(); }
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the
   /// thread count changed.

@@ -32,6 +32,7 @@
 #include "contact/laws.hpp"
 #include "core/parallel.hpp"
 #include "core/thread_team.hpp"
+#include "engine/range_test.hpp"
 #include "engine/system.hpp"
 
 // flatten inlines the whole law into the loops (the speed of the scalar path). Sanitizer builds
@@ -61,7 +62,8 @@ struct KickParams {
   double h = 0.0;  // dt / 2
   Vec3 g{};
   bool freeze = false;
-  bool zeroed = false;  // the force and torque arrays are zero already (System::step's drift)
+  bool zeroed = false;      // the force and torque arrays are zero already (System::step's drift)
+  bool posr_fresh = false;  // part.posr holds this state's records (System::step's drift)
 };
 
 /// The force loop over rows [row0, row1) and their walls. `Parallel`: rows of one chunk of a
@@ -280,13 +282,17 @@ struct PairLoop {
   /// Indices of the lanes of a batch, and the own-row sums of its rows.
   static constexpr std::size_t batch_rows = 256;  // rows per batch at most
   struct LaneIndex {
-    std::uint32_t e[batch::PairBatch::capacity];     // entry
-    std::uint32_t j[batch::PairBatch::capacity];     // partner
-    std::uint32_t r[batch::PairBatch::capacity];     // row, relative to the batch's first row
-    std::uint32_t slot[batch::PairBatch::capacity];  // deferred slot or none (Parallel)
-    RowSum acc[batch_rows + 1];                      // own-row sums
+    // (+ 8: the SIMD range test stores whole vectors past the last lane)
+    std::uint32_t e[batch::PairBatch::capacity + 8];  // entry
+    std::uint32_t j[batch::PairBatch::capacity + 8];  // partner
+    std::uint32_t r[batch::PairBatch::capacity + 8];  // row, relative to the batch's first row
+    std::uint32_t slot[batch::PairBatch::capacity];   // deferred slot or none (Parallel)
+    std::uint32_t row_of[batch::PairBatch::capacity + 16];  // fill: row of each entry
+    std::uint8_t out[batch::PairBatch::capacity];           // fill: entry out of reach (Parallel)
+    RowSum acc[batch_rows + 1];                             // own-row sums
   };
   static constexpr std::uint32_t no_slot = ~std::uint32_t{0};
+  static constexpr std::uint32_t row_span = 16;  // places of LaneIndex::row_of one row writes
   /// Where stage 1 resumes: row i, entry e, deferred-entry cursor dc.
   struct FillCursor {
     std::uint32_t i, e, dc;
@@ -312,38 +318,80 @@ struct PairLoop {
     [[maybe_unused]] const std::uint32_t* __restrict defer_slot = part.defer_slot.data();
     [[maybe_unused]] DeferredContribution* __restrict slots = part.slots.data();
     std::size_t c = 0;
-    const std::uint32_t base = cur.i;
-    std::uint32_t i = cur.i, e = cur.e, dc = cur.dc;
-    // (a) Whole rows (a row is cut only when it alone exceeds the batch).
-    for (; i < row1 && i - base < batch_rows; ++i) {
-      const std::uint32_t e1 = offset[i + 1];
-      if (c + (e1 - e) > cap && c > 0) break;
-      const double xi_ = px[i], yi = py[i], zi = pz[i], ri = rad[i];
-      const std::uint32_t r = i - base;
-      for (; e < e1 && c < cap; ++e) {
-        const std::uint32_t j = partner[e];
-        const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
-        const double d2 = dx * dx + dy * dy + dz * dz;
-        const double rsum = ri + rad[j];
-        const bool out = out_of_reach(d2, rsum, range, flg[e], idle);
-        std::uint32_t slot = no_slot;
-        if constexpr (Parallel) {
-          if (band[j]) slot = defer_slot[dc++];
-        }
-        if (out & (flg[e] != 0)) {
-          flg[e] = 0;  // out of range: contact and any bridge are gone
-          hist[e] = Vec3{};
-        }
-        if constexpr (Parallel) {
-          if (out & (slot != no_slot)) slots[slot].active = 0;
-        }
-        li.e[c] = e, li.j[c] = j, li.r[c] = r, li.slot[c] = slot;
-        b.dx[c] = dx, b.dy[c] = dy, b.dz[c] = dz;
-        c += !out;
+    const std::uint32_t base = cur.i, e0 = cur.e;
+    std::uint32_t i = cur.i, dc = cur.dc;
+    // (a) The rows: whole rows while their entries fit the batch; a row longer than the batch
+    // alone is cut. Then the row of every entry, without a branch per row: row r writes its index
+    // over `row_span` places from its first entry on, and the next row overwrites the excess
+    // (a row longer than row_span gets a loop). Then one flat loop over the entries: the exits of
+    // ~3.7-entry rows were a mispredicted branch per row.
+    while (i < row1 && i - base < batch_rows && offset[i + 1] - e0 <= cap) ++i;
+    std::uint32_t e1 = offset[i];
+    if (i == base) {  // row `base` alone exceeds the batch: its next `cap` entries
+      e1 = e0 + static_cast<std::uint32_t>(cap);
+      std::fill_n(li.row_of, cap, 0u);
+    } else {
+      for (std::uint32_t r = base; r < i; ++r) {
+        const std::uint32_t first = std::max(offset[r], e0) - e0;
+        std::uint32_t* __restrict dst = li.row_of + first;
+        for (std::uint32_t k = 0; k < row_span; ++k) dst[k] = r - base;
+        if (offset[r + 1] - offset[r] > row_span) [[unlikely]]
+          std::fill(li.row_of + first, li.row_of + (offset[r + 1] - e0), r - base);
       }
-      if (e < e1) break;  // batch full inside a long row
     }
-    cur = {i, e, dc};
+    const std::uint32_t ne = e1 - e0;
+    std::uint32_t k0 = 0;  // entries [0, k0) tested
+#ifdef TILTDEM_RANGE_TEST_AVX512
+    if (range_test::avx512()) {
+      // 8 entries at a time (engine/range_test.hpp), the last ne % 8 below.
+      const std::uint32_t n8 = ne & ~7u;
+      const range_test::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
+                                   hist + e0,        base,         e0,        range,
+                                   apart_margin,     idle};
+      const range_test::Lanes lanes{li.e, li.j, li.r, b.dx, b.dy, b.dz};
+      std::uint8_t* out_flag = nullptr;
+      if constexpr (Parallel) out_flag = li.out;
+      c = range_test::test8(in, n8, lanes, c, out_flag);
+      if constexpr (Parallel) {  // deferred slots, in entry order (the batch was empty: c0 = 0)
+        std::size_t lane = 0;
+        for (std::uint32_t q = 0; q < n8; ++q) {
+          std::uint32_t slot = no_slot;
+          if (band[partner[e0 + q]]) slot = defer_slot[dc++];
+          if (li.out[q]) {
+            if (slot != no_slot) slots[slot].active = 0;
+          } else {
+            li.slot[lane++] = slot;
+          }
+        }
+      }
+      k0 = n8;
+    }
+#endif
+    for (std::uint32_t k = k0; k < ne; ++k) {
+      const std::uint32_t e = e0 + k, r = li.row_of[k], ii = base + r;
+      const std::uint32_t j = partner[e];
+      const double dx = px[j] - px[ii], dy = py[j] - py[ii], dz = pz[j] - pz[ii];
+      const double d2 = dx * dx + dy * dy + dz * dz;
+      const double rsum = rad[ii] + rad[j];
+      const std::uint8_t f = flg[e];
+      const bool out = out_of_reach(d2, rsum, range, f, idle);
+      std::uint32_t slot = no_slot;
+      if constexpr (Parallel) {
+        if (band[j]) slot = defer_slot[dc++];
+      }
+      // One branch, almost never taken: a contact or bridge that ends here.
+      if (__builtin_expect(static_cast<int>(out) & static_cast<int>(f != 0), 0)) {
+        flg[e] = 0;  // out of range: contact and any bridge are gone
+        hist[e] = Vec3{};
+      }
+      if constexpr (Parallel) {
+        if (out & (slot != no_slot)) slots[slot].active = 0;
+      }
+      li.e[c] = e, li.j[c] = j, li.r[c] = r, li.slot[c] = slot;
+      b.dx[c] = dx, b.dy[c] = dy, b.dz[c] = dz;
+      c += !out;
+    }
+    cur = {i, e1, dc};
     // (b) Lane data.
     const double* __restrict vx = p.vx.data();
     const double* __restrict vy = p.vy.data();
@@ -556,6 +604,13 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   const auto n = static_cast<std::uint32_t>(p.size());
   const auto nw = static_cast<std::uint32_t>(nl.wall_particle.size());
   part.update(nl, n, threads);
+  if constexpr (batch::BatchOf<Law>::supported) {
+    if (part.wants_posr() && !(kick.posr_fresh && part.posr.size() == n)) {
+      part.posr.resize(n);
+      for (std::uint32_t i = 0; i < n; ++i)
+        part.posr[i] = PosR{p.x[i], p.y[i], p.z[i], p.radius[i]};
+    }
+  }
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};

@@ -49,12 +49,13 @@ void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
   times_.neighbor += seconds_since(t0);
 }
 
-void System::compute_forces(bool kick, bool freeze, bool zeroed) {
+void System::compute_forces(const ForcePass& pass) {
   const auto t0 = Clock::now();
   detail::KickParams kp;
-  kp.on = kick;
-  kp.freeze = freeze;
-  kp.zeroed = zeroed;
+  kp.on = pass.kick;
+  kp.freeze = pass.freeze;
+  kp.zeroed = pass.zeroed;
+  kp.posr_fresh = pass.posr_fresh;
   kp.h = 0.5 * dt;
   kp.g = gravity_;
   const int t = usable_threads(threads);
@@ -72,7 +73,7 @@ void System::compute_forces_frozen() {
   // bonds) do follow the current configuration: a bridge stretched past its range by an edit
   // ruptures.
   contact.dt = 0.0;
-  compute_forces(false, true);
+  compute_forces({.freeze = true});
   contact.dt = dt;
 }
 
@@ -101,7 +102,8 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
                  double* __restrict fy, double* __restrict fz, double* __restrict tx,
                  double* __restrict ty, double* __restrict tz, const double* __restrict inv_mass,
                  const double* __restrict inv_inertia, const float* __restrict bx,
-                 const float* __restrict by, const float* __restrict bz) {
+                 const float* __restrict by, const float* __restrict bz,
+                 const double* __restrict radius, PosR* __restrict posr) {
   const double h = 0.5 * dt;
   for (std::size_t i = a; i < b; ++i) {
     const double im = inv_mass[i], ii = inv_inertia[i];
@@ -116,6 +118,9 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
     z[i] += dt * vz[i];
     fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
   }
+  if (posr != nullptr) {  // the range test's records (engine/range_test.hpp)
+    for (std::size_t i = a; i < b; ++i) posr[i] = PosR{x[i], y[i], z[i], radius[i]};
+  }
   double m = 0.0;
   if (bx != nullptr) {
     for (std::size_t i = a; i < b; ++i) {
@@ -128,11 +133,12 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
 }
 
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
-                  const float* bx, const float* by, const float* bz) {
+                  const float* bx, const float* by, const float* bz, PosR* posr) {
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
                           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
                           p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
-                          p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz);
+                          p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz, p.radius.data(),
+                          posr);
 }
 
 }  // namespace
@@ -146,17 +152,23 @@ void System::step(const Vec3& gravity_next) {
   const float* bx = track ? neighbors.bx.data() : nullptr;
   const float* by = track ? neighbors.by.data() : nullptr;
   const float* bz = track ? neighbors.bz.data() : nullptr;
-  // First half kick + drift, and the largest displacement since the last build.
+  // First half kick + drift, and the largest displacement since the last build; the range
+  // test's position records written on the way (when the force loop uses them).
+  PosR* posr = nullptr;
+  if (partition_.wants_posr()) {
+    partition_.posr.resize(n);
+    posr = partition_.posr.data();
+  }
   double max_d2 = 0.0;
   const int t = usable_threads(threads);
   if (t == 1 || n < 64) {
-    max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz);
+    max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr);
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
     const std::vector<std::size_t> r = even_split(n, t);
     ThreadTeam::shared().run(t, [&](int c) {
       const auto u = static_cast<std::size_t>(c);
-      part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz);
+      part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz, posr);
     });
     for (const double v : part) max_d2 = std::max(max_d2, v);
   }
@@ -167,6 +179,7 @@ void System::step(const Vec3& gravity_next) {
     ++rebuilds_since_sort_;
     if (sort_interval > 0 && rebuilds_since_sort_ >= static_cast<std::uint64_t>(sort_interval)) {
       sort_spatially();  // rebuilds with remap
+      posr = nullptr;    // the records are in the old order: the force loop rewrites them
     } else {
       rebuild_neighbors();
     }
@@ -175,7 +188,7 @@ void System::step(const Vec3& gravity_next) {
   // Forces of the new positions, and the second half kick with the gravity of the new time.
   contact.dt = dt;
   gravity_ = gravity_next;
-  compute_forces(true, false, true);  // kick_drift zeroed the forces
+  compute_forces({.kick = true, .zeroed = true, .posr_fresh = posr != nullptr});
   time += dt;
   ++step_count;
 }

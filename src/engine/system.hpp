@@ -86,11 +86,15 @@ class System {
   double law_range() const;
 
  private:
-  /// Contact forces of the current state; with `kick`, also the second half kick with
-  /// gravity_ (done per particle inside the force loop); with `freeze`, springs of touching
-  /// pairs keep their value (see compute_forces_frozen); `zeroed`: the force arrays are zero
-  /// already (step's drift cleared them).
-  void compute_forces(bool kick = false, bool freeze = false, bool zeroed = false);
+  /// How compute_forces runs.
+  struct ForcePass {
+    bool kick = false;        // also the second half kick with gravity_ (inside the force loop)
+    bool freeze = false;      // springs of touching pairs keep their value (compute_forces_frozen)
+    bool zeroed = false;      // the force arrays are zero already (step's drift cleared them)
+    bool posr_fresh = false;  // step's drift wrote the range test's records (ForcePartition)
+  };
+  /// Contact forces of the current state.
+  void compute_forces(const ForcePass& pass);
   /// Forces of the current state without advancing the contact history (state restored).
   void compute_forces_frozen();
   /// Sets neighbors.range from the law; invalidates the list when it changes.

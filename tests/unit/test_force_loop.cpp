@@ -2,9 +2,11 @@
 // contact only, a pair within the bridge range that does not touch and has no bridge gets no
 // force and keeps no state, so the loops do not evaluate it (engine/forces.hpp, skip_idle). The
 // skip must change nothing: forces, torques, springs, flags and counts are compared byte for
-// byte with a loop that evaluates every pair in range.
+// byte with a loop that evaluates every pair in range. The batched loop itself is compared with
+// the scalar loop on a dry pile at the end.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <numbers>
 #include <type_traits>
@@ -16,6 +18,7 @@
 #include "core/units.hpp"
 #include "engine/force_partition.hpp"
 #include "engine/forces.hpp"
+#include "engine/range_test.hpp"
 #include "engine/system.hpp"
 #include "prepare/humidify.hpp"
 #include "support/dem_scenes.hpp"
@@ -118,4 +121,100 @@ TEST(ForceLoop, skipping_idle_pairs_changes_no_bit) {
   EXPECT_EQ(checked, 12u);
   EXPECT_GT(idle_max, 50u);       // the skip was exercised
   EXPECT_GT(stretched_max, 20u);  // next to pairs apart that must not be skipped
+}
+
+namespace {
+
+/// The dry law without its batch form: the scalar loop, entry by entry.
+struct ScalarOnly : NoCohesion {};
+
+}  // namespace
+
+// The batched loop (rows cut into batches, the range test 8 entries at a time where the CPU has
+// AVX-512, engine/range_test.hpp, and without it) against the scalar loop, byte for byte, for 1
+// and 2 threads: on
+// grains around a big sphere, whose row is longer than a batch, shaken (contacts open, close and
+// end between evaluations).
+TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
+  System s;
+  Rng rng(11);
+  // A big sphere in the middle, a middle-sized one on it, grains placed at random around them,
+  // most touching the big one (overlaps up to 0.05 D), no gravity. The big sphere's row is longer
+  // than a batch, the middle one's longer than the 16 places a row fills without a loop.
+  const Vec3 centre{8.0, 8.0, 8.0};
+  s.particles.add(centre, 6.0, unit_density, 0);
+  s.particles.add(centre + Vec3{0.0, 0.0, 7.95}, 2.0, unit_density, 1);  // a row of 17..128
+  const auto place = [&](const Vec3& at, double radius, std::size_t upto) {
+    for (int tries = 0; tries < 20000 && s.particles.size() < upto; ++tries) {
+      const double r = 0.5 * (1.0 + 0.1 * rng.uniform(-1.0, 1.0));
+      const Vec3 u{rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)};
+      if (norm(u) < 1e-3 || norm(u) > 1.0) continue;
+      const Vec3 c = at + (radius + r - 0.05 + rng.uniform(0.0, 0.3)) / norm(u) * u;
+      bool ok = true;
+      for (std::size_t j = 0; j < s.particles.size() && ok; ++j)
+        ok = norm(c - s.particles.pos(j)) > s.particles.radius[j] + r - 0.05;
+      if (ok) s.particles.add(c, r, unit_density, static_cast<std::int64_t>(s.particles.size()));
+    }
+  };
+  place(s.particles.pos(1), 2.0, 60);  // around the middle sphere first: its row holds them all
+  place(centre, 6.0, 700);
+  s.walls = closed_box(16.0, 16.0, 16.0);
+  s.contact = contact_params(0.8, 0.4);
+  s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
+  const Vec3 g{0.0, 0.0, 0.0};
+  s.initialize(g);
+  for (int k = 0; k < 20; ++k) s.step(g);
+
+  std::size_t checked = 0, longest_row = 0, ended = 0, middle_row = 0;
+  for (int round = 0; round < 4; ++round) {
+    const NeighborList& nl = s.neighbors;
+    for (std::size_t i = 0; i + 1 < nl.offset.size(); ++i) {
+      const std::size_t len = nl.offset[i + 1] - nl.offset[i];
+      longest_row = std::max(longest_row, len);
+      if (len < batch::PairBatch::capacity) middle_row = std::max(middle_row, len);
+    }
+    dispatch_dry_law(s.contact, [&](const auto& law) {
+      using Law = std::remove_cvref_t<decltype(law)>;
+      if constexpr (std::is_same_v<typename Law::cohesion_type, NoCohesion>) {
+        static_assert(batch::BatchOf<Law>::supported);
+        const PairLaw<typename Law::tangential_type, ScalarOnly> reference{ScalarOnly{}};
+        static_assert(!batch::BatchOf<std::remove_cvref_t<decltype(reference)>>::supported);
+        for (const int threads : {1, 2, -1, -2}) {  // negative: without the AVX-512 test
+          range_test::disable_avx512(threads < 0);
+          const Evaluated a = forces_with(s, law, std::abs(threads));
+          range_test::disable_avx512(false);
+          const Evaluated b = forces_with(s, reference, std::abs(threads));
+          for (const auto member : {&Particles::fx, &Particles::fy, &Particles::fz, &Particles::tx,
+                                    &Particles::ty, &Particles::tz})
+            EXPECT_TRUE(same_bytes(a.sys.particles.*member, b.sys.particles.*member)) << round;
+          EXPECT_TRUE(same_bytes(a.sys.neighbors.xi, b.sys.neighbors.xi)) << round;
+          EXPECT_TRUE(same_bytes(a.sys.neighbors.flags, b.sys.neighbors.flags)) << round;
+          EXPECT_TRUE(same_bytes(a.sys.neighbors.wall_xi, b.sys.neighbors.wall_xi)) << round;
+          EXPECT_EQ(a.st.touching, b.st.touching);
+          EXPECT_EQ(a.st.sliding, b.st.sliding);
+          EXPECT_EQ(a.st.max_overlap, b.st.max_overlap);
+          ++checked;
+          // entries whose contact ended since the last step (state reset by the range test)
+          for (std::size_t e = 0; e < nl.flags.size(); ++e)
+            ended += nl.flags[e] != 0 && b.sys.neighbors.flags[e] == 0;
+        }
+      }
+    });
+    // Shake, then move the grains without evaluating forces: the next evaluation finds contacts
+    // that have ended (their state is reset by the range test) and new ones.
+    for (int k = 0; k < 2; ++k) s.step(g);
+    for (std::size_t i = 0; i < s.particles.size(); ++i) {
+      const Vec3 v = s.particles.vel(i) +
+                     Vec3{rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)};
+      s.particles.set_vel(i, v);
+      s.particles.set_pos(i, s.particles.pos(i) + 3.0 * s.dt * v);
+    }
+  }
+  std::printf(
+      "[measured] longest rows %zu and %zu entries, %zu contacts ended, %zu evaluations compared\n",
+      longest_row, middle_row, ended, checked);
+  EXPECT_EQ(checked, 16u);
+  EXPECT_GT(longest_row, batch::PairBatch::capacity);  // a row cut into batches
+  EXPECT_GT(middle_row, 16u);                          // and one longer than 16 entries
+  EXPECT_GT(ended, 0u);                                // the reset path ran
 }

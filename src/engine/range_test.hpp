@@ -1,0 +1,149 @@
+#pragma once
+/// \file The range test of the batched force loop (engine/forces.hpp, stage 1a) for 8 list
+/// entries at once with AVX-512, and the per-particle (x, y, z, R) records it reads.
+///
+/// The scalar range test loads x, y, z and R of both particles of an entry from four arrays and
+/// appends the entry to the batch without a branch: ~35 instructions per entry, a quarter of a
+/// step. Here 8 entries share one pass: the two particles' records are loaded as one 32-byte
+/// vector each and transposed in registers, the test is computed on 8 lanes, and the in-range
+/// entries are compressed into the batch in entry order. The arithmetic is the scalar test's,
+/// operation for operation (IEEE, -ffp-contract=off), so the same entries are appended with the
+/// same dx, dy, dz, bit for bit (tests/unit/test_force_loop.cpp compares the two).
+#include <cstddef>
+#include <cstdint>
+
+#include "core/vec3.hpp"
+
+#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
+#include <immintrin.h>
+#define TILTDEM_RANGE_TEST_AVX512 1
+#endif
+
+namespace tiltdem {
+
+/// Position and radius of one particle, aligned for one vector load.
+struct alignas(32) PosR {
+  double x, y, z, r;
+};
+
+namespace range_test {
+
+/// Inputs of a range test over the entries e0 + k, k in [0, n) of consecutive rows.
+struct Entries {
+  const PosR* posr;              // per particle
+  const std::uint32_t* partner;  // partner of entry e0 + k: partner[k]
+  const std::uint32_t* row_of;   // row of entry e0 + k relative to `base`: row_of[k]
+  std::uint8_t* flags;           // flags of entry e0 + k: flags[k]
+  Vec3* hist;                    // spring of entry e0 + k: hist[k]
+  std::uint32_t base, e0;
+  double range, apart_margin;
+  bool idle;
+};
+
+/// Where the in-range entries go, appended from index c on.
+struct Lanes {
+  std::uint32_t *e, *j, *r;
+  double *dx, *dy, *dz;
+};
+
+/// True when the AVX-512 test runs: this CPU has AVX-512 and the test is not switched off.
+bool avx512();
+/// Switches the AVX-512 test off (`off`) or back on where the CPU has it (tests: the scalar
+/// range test is then checked on this machine too).
+void disable_avx512(bool off);
+
+#ifdef TILTDEM_RANGE_TEST_AVX512
+namespace detail {
+// GCC vector types for the transposes (__builtin_shufflevector: GCC 12's _mm512_castpd256_pd512
+// and _mm512_unpacklo_pd trip -Wmaybe-uninitialized on their undefined operand).
+using V4 = double __attribute__((vector_size(32), may_alias));
+using V8 = double __attribute__((vector_size(64)));
+
+/// The 8 records at p[idx[0..7]] transposed into x, y, z, r vectors (lane q = record q).
+__attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const PosR* p,
+                                                                           const std::uint32_t* idx,
+                                                                           __m512d& x, __m512d& y,
+                                                                           __m512d& z, __m512d& r) {
+  const V4* a[8];
+  for (int q = 0; q < 8; ++q) a[q] = reinterpret_cast<const V4*>(&p[idx[q]].x);
+  // z_q = records q and q + 4: [x y z r | x y z r]
+  const V8 z0 = __builtin_shufflevector(*a[0], *a[4], 0, 1, 2, 3, 4, 5, 6, 7);
+  const V8 z1 = __builtin_shufflevector(*a[1], *a[5], 0, 1, 2, 3, 4, 5, 6, 7);
+  const V8 z2 = __builtin_shufflevector(*a[2], *a[6], 0, 1, 2, 3, 4, 5, 6, 7);
+  const V8 z3 = __builtin_shufflevector(*a[3], *a[7], 0, 1, 2, 3, 4, 5, 6, 7);
+  const V8 t0 = __builtin_shufflevector(z0, z1, 0, 8, 2, 10, 4, 12, 6, 14);  // x0 x1 z0 z1 | x4 ..
+  const V8 t1 = __builtin_shufflevector(z0, z1, 1, 9, 3, 11, 5, 13, 7, 15);  // y0 y1 r0 r1 | y4 ..
+  const V8 t2 = __builtin_shufflevector(z2, z3, 0, 8, 2, 10, 4, 12, 6, 14);  // x2 x3 z2 z3 | x6 ..
+  const V8 t3 = __builtin_shufflevector(z2, z3, 1, 9, 3, 11, 5, 13, 7, 15);  // y2 y3 r2 r3 | y6 ..
+  x = reinterpret_cast<__m512d>(__builtin_shufflevector(t0, t2, 0, 1, 8, 9, 4, 5, 12, 13));
+  z = reinterpret_cast<__m512d>(__builtin_shufflevector(t0, t2, 2, 3, 10, 11, 6, 7, 14, 15));
+  y = reinterpret_cast<__m512d>(__builtin_shufflevector(t1, t3, 0, 1, 8, 9, 4, 5, 12, 13));
+  r = reinterpret_cast<__m512d>(__builtin_shufflevector(t1, t3, 2, 3, 10, 11, 6, 7, 14, 15));
+}
+}  // namespace detail
+
+/// The range test of entries [0, n8) (n8 a multiple of 8): the in-range ones are appended from
+/// lane `c` on (returns the new count), the state of the out-of-reach ones is reset (flags 0,
+/// spring 0), and with `out_flag` not null, out_flag[k] is 1 for an entry out of reach and 0
+/// otherwise. Up to 7 places past the last appended lane are overwritten (the lane arrays have 8
+/// places of slack).
+__attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries& in,
+                                                                   std::size_t n8,
+                                                                   const Lanes& out_lanes,
+                                                                   std::size_t c,
+                                                                   std::uint8_t* out_flag) {
+  const __m512d range = _mm512_set1_pd(in.range), margin = _mm512_set1_pd(in.apart_margin);
+  const __m256i base = _mm256_set1_epi32(static_cast<int>(in.base));
+  const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  for (std::size_t k = 0; k < n8; k += 8) {
+    const __m256i rel = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(in.row_of + k));
+    alignas(32) std::uint32_t ii[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(ii), _mm256_add_epi32(rel, base));
+    __m512d xi, yi, zi, ri, xj, yj, zj, rj;
+    detail::load8(in.posr, ii, xi, yi, zi, ri);
+    detail::load8(in.posr, in.partner + k, xj, yj, zj, rj);
+    // scalar: dx = px[j] - xi, d2 = dx * dx + dy * dy + dz * dz, rsum = ri + rad[j]
+    const __m512d dx = _mm512_sub_pd(xj, xi), dy = _mm512_sub_pd(yj, yi),
+                  dz = _mm512_sub_pd(zj, zi);
+    const __m512d d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                                     _mm512_mul_pd(dz, dz));
+    const __m512d rsum = _mm512_add_pd(ri, rj);
+    const __m512d reach = _mm512_add_pd(rsum, range);
+    // out_of_reach: (d2 >= reach^2) | (idle & flags == 0 & d2 > rsum^2 margin)
+    __mmask8 out = _mm512_cmp_pd_mask(d2, _mm512_mul_pd(reach, reach), _CMP_GE_OQ);
+    const __m128i fl = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(in.flags + k));
+    const __mmask16 has_state = _mm_test_epi8_mask(fl, fl);
+    if (in.idle) {
+      const __mmask8 apart =
+          _mm512_cmp_pd_mask(d2, _mm512_mul_pd(_mm512_mul_pd(rsum, rsum), margin), _CMP_GT_OQ);
+      out |= static_cast<__mmask8>(apart & ~has_state);
+    }
+    // A contact or bridge that ends here (rare): state reset.
+    for (unsigned reset = out & has_state; reset != 0; reset &= reset - 1) {
+      const unsigned q = static_cast<unsigned>(__builtin_ctz(reset));
+      in.flags[k + q] = 0;
+      in.hist[k + q] = Vec3{};
+    }
+    if (out_flag != nullptr)
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(out_flag + k),
+                       _mm_maskz_mov_epi8(out, _mm_set1_epi8(1)));
+    const __mmask8 keep = static_cast<__mmask8>(~out);
+    const __m256i e = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(in.e0 + k)), step);
+    const __m256i j = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(in.partner + k));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.e + c),
+                        _mm256_maskz_compress_epi32(keep, e));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.j + c),
+                        _mm256_maskz_compress_epi32(keep, j));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.r + c),
+                        _mm256_maskz_compress_epi32(keep, rel));
+    _mm512_storeu_pd(out_lanes.dx + c, _mm512_maskz_compress_pd(keep, dx));
+    _mm512_storeu_pd(out_lanes.dy + c, _mm512_maskz_compress_pd(keep, dy));
+    _mm512_storeu_pd(out_lanes.dz + c, _mm512_maskz_compress_pd(keep, dz));
+    c += static_cast<std::size_t>(__builtin_popcount(keep));
+  }
+  return c;
+}
+#endif
+
+}  // namespace range_test
+}  // namespace tiltdem
