@@ -36,8 +36,8 @@ struct PairBatch {
   alignas(64) double dvx[capacity], dvy[capacity], dvz[capacity];
   alignas(64) double wsx[capacity], wsy[capacity], wsz[capacity];
   // State (in and out).
-  alignas(64) double xix[capacity], xiy[capacity], xiz[capacity];
-  alignas(64) long long flags[capacity];
+  alignas(64) double xix[capacity + 8], xiy[capacity + 8], xiz[capacity + 8];  // (+ 8: as dx)
+  alignas(64) long long flags[capacity + 8];
   // Outputs: force on i, torques on i (R_i arm) and on j (R_j arm), arm = n x F_t; exactly +0
   // where the pair does not interact (hit = 0; all bits set where it does).
   alignas(64) double fx[capacity], fy[capacity], fz[capacity];

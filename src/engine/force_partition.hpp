@@ -3,7 +3,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "engine/range_test.hpp"
+#include "engine/batch_fill.hpp"
 #include "neighbor/neighbor_list.hpp"
 
 namespace tiltdem {
@@ -38,9 +38,10 @@ struct ForcePartition {
   std::vector<std::uint32_t> defer_slot;   // per deferred entry, in entry order: its slot
   std::vector<DeferredContribution> slots;
   std::vector<RowSum> own;  // per band particle
-  std::vector<PosR> posr;   // per particle, (x, y, z, R) of this step (engine/range_test.hpp)
-  /// The batched force loop reads `posr` (this CPU runs the AVX-512 range test).
-  static bool wants_posr() { return range_test::avx512(); }
+  std::vector<PosR> posr;   // per particle, (x, y, z, R) of this step (engine/batch_fill.hpp)
+  std::vector<KinR> kinr;   // per particle, (v, m, w, R) of this step
+  /// The batched force loop reads `posr` and `kinr` (this CPU runs the AVX-512 fill).
+  static bool wants_posr() { return batch_fill::avx512(); }
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the
   /// thread count changed.

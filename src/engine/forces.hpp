@@ -32,7 +32,7 @@
 #include "contact/laws.hpp"
 #include "core/parallel.hpp"
 #include "core/thread_team.hpp"
-#include "engine/range_test.hpp"
+#include "engine/batch_fill.hpp"
 #include "engine/system.hpp"
 
 // flatten inlines the whole law into the loops (the speed of the scalar path). Sanitizer builds
@@ -340,18 +340,20 @@ struct PairLoop {
       }
     }
     const std::uint32_t ne = e1 - e0;
-    std::uint32_t k0 = 0;  // entries [0, k0) tested
-#ifdef TILTDEM_RANGE_TEST_AVX512
-    if (range_test::avx512()) {
-      // 8 entries at a time (engine/range_test.hpp), the last ne % 8 below.
+    std::uint32_t k0 = 0;    // entries [0, k0) tested
+    std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
+#ifdef TILTDEM_BATCH_FILL_AVX512
+    if (batch_fill::avx512()) {
+      // 8 entries at a time (engine/batch_fill.hpp), the last ne % 8 below.
       const std::uint32_t n8 = ne & ~7u;
-      const range_test::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
+      const batch_fill::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
                                    hist + e0,        base,         e0,        range,
                                    apart_margin,     idle};
-      const range_test::Lanes lanes{li.e, li.j, li.r, b.dx, b.dy, b.dz};
+      const batch_fill::Lanes lanes{li.e, li.j,  li.r,  b.dx,  b.dy,
+                                    b.dz, b.xix, b.xiy, b.xiz, b.flags};
       std::uint8_t* out_flag = nullptr;
       if constexpr (Parallel) out_flag = li.out;
-      c = range_test::test8(in, n8, lanes, c, out_flag);
+      c = batch_fill::test8(in, n8, lanes, c, out_flag);
       if constexpr (Parallel) {  // deferred slots, in entry order (the batch was empty: c0 = 0)
         std::size_t lane = 0;
         for (std::uint32_t q = 0; q < n8; ++q) {
@@ -365,6 +367,7 @@ struct PairLoop {
         }
       }
       k0 = n8;
+      c_simd = c;
     }
 #endif
     for (std::uint32_t k = k0; k < ne; ++k) {
@@ -400,8 +403,17 @@ struct PairLoop {
     const double* __restrict wy = p.wy.data();
     const double* __restrict wz = p.wz.data();
     const double* __restrict mass = p.mass.data();
-    for (std::size_t k = 0; k < c; ++k) {
-      const std::uint32_t ii = base + li.r[k], j = li.j[k], ee = li.e[k];
+    std::size_t c8 = 0;  // lanes [0, c8) from the records, 8 at a time
+#ifdef TILTDEM_BATCH_FILL_AVX512
+    if (c_simd > 0 || batch_fill::avx512()) {
+      c8 = c & ~std::size_t{7};
+      const batch_fill::LaneData out{b.ri,  b.rj,  b.mi,  b.mj,  b.dvx,
+                                     b.dvy, b.dvz, b.wsx, b.wsy, b.wsz};
+      batch_fill::lane_data8(part.kinr.data(), base, li.r, li.j, c8, out);
+    }
+#endif
+    for (std::size_t k = c8; k < c; ++k) {
+      const std::uint32_t ii = base + li.r[k], j = li.j[k];
       const double ri = rad[ii], rj = rad[j];
       b.ri[k] = ri, b.rj[k] = rj, b.mi[k] = mass[ii], b.mj[k] = mass[j];
       b.dvx[k] = vx[ii] - vx[j], b.dvy[k] = vy[ii] - vy[j], b.dvz[k] = vz[ii] - vz[j];
@@ -409,6 +421,9 @@ struct PairLoop {
       b.wsx[k] = ri * wx[ii] + rj * wx[j];
       b.wsy[k] = ri * wy[ii] + rj * wy[j];
       b.wsz[k] = ri * wz[ii] + rj * wz[j];
+    }
+    for (std::size_t k = c_simd; k < c; ++k) {
+      const std::uint32_t ee = li.e[k];
       const Vec3 h = hist[ee];
       b.xix[k] = h.x, b.xiy[k] = h.y, b.xiz[k] = h.z;
       b.flags[k] = flg[ee];
@@ -607,8 +622,12 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   if constexpr (batch::BatchOf<Law>::supported) {
     if (part.wants_posr() && !(kick.posr_fresh && part.posr.size() == n)) {
       part.posr.resize(n);
-      for (std::uint32_t i = 0; i < n; ++i)
+      part.kinr.resize(n);
+      for (std::uint32_t i = 0; i < n; ++i) {
         part.posr[i] = PosR{p.x[i], p.y[i], p.z[i], p.radius[i]};
+        part.kinr[i] =
+            KinR{p.vx[i], p.vy[i], p.vz[i], p.mass[i], p.wx[i], p.wy[i], p.wz[i], p.radius[i]};
+      }
     }
   }
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));

@@ -103,7 +103,8 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
                  double* __restrict ty, double* __restrict tz, const double* __restrict inv_mass,
                  const double* __restrict inv_inertia, const float* __restrict bx,
                  const float* __restrict by, const float* __restrict bz,
-                 const double* __restrict radius, PosR* __restrict posr) {
+                 const double* __restrict radius, const double* __restrict mass,
+                 PosR* __restrict posr, KinR* __restrict kinr) {
   const double h = 0.5 * dt;
   for (std::size_t i = a; i < b; ++i) {
     const double im = inv_mass[i], ii = inv_inertia[i];
@@ -118,8 +119,11 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
     z[i] += dt * vz[i];
     fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
   }
-  if (posr != nullptr) {  // the range test's records (engine/range_test.hpp)
-    for (std::size_t i = a; i < b; ++i) posr[i] = PosR{x[i], y[i], z[i], radius[i]};
+  if (posr != nullptr) {  // the batched fill's records (engine/batch_fill.hpp)
+    for (std::size_t i = a; i < b; ++i) {
+      posr[i] = PosR{x[i], y[i], z[i], radius[i]};
+      kinr[i] = KinR{vx[i], vy[i], vz[i], mass[i], wx[i], wy[i], wz[i], radius[i]};
+    }
   }
   double m = 0.0;
   if (bx != nullptr) {
@@ -133,12 +137,12 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
 }
 
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
-                  const float* bx, const float* by, const float* bz, PosR* posr) {
+                  const float* bx, const float* by, const float* bz, PosR* posr, KinR* kinr) {
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
                           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
                           p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
                           p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz, p.radius.data(),
-                          posr);
+                          p.mass.data(), posr, kinr);
 }
 
 }  // namespace
@@ -155,20 +159,23 @@ void System::step(const Vec3& gravity_next) {
   // First half kick + drift, and the largest displacement since the last build; the range
   // test's position records written on the way (when the force loop uses them).
   PosR* posr = nullptr;
+  KinR* kinr = nullptr;
   if (partition_.wants_posr()) {
     partition_.posr.resize(n);
+    partition_.kinr.resize(n);
     posr = partition_.posr.data();
+    kinr = partition_.kinr.data();
   }
   double max_d2 = 0.0;
   const int t = usable_threads(threads);
   if (t == 1 || n < 64) {
-    max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr);
+    max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr, kinr);
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
     const std::vector<std::size_t> r = even_split(n, t);
     ThreadTeam::shared().run(t, [&](int c) {
       const auto u = static_cast<std::size_t>(c);
-      part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz, posr);
+      part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz, posr, kinr);
     });
     for (const double v : part) max_d2 = std::max(max_d2, v);
   }

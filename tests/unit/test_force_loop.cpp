@@ -16,9 +16,9 @@
 #include "contact/cohesion.hpp"
 #include "core/rng.hpp"
 #include "core/units.hpp"
+#include "engine/batch_fill.hpp"
 #include "engine/force_partition.hpp"
 #include "engine/forces.hpp"
-#include "engine/range_test.hpp"
 #include "engine/system.hpp"
 #include "prepare/humidify.hpp"
 #include "support/dem_scenes.hpp"
@@ -131,7 +131,7 @@ struct ScalarOnly : NoCohesion {};
 }  // namespace
 
 // The batched loop (rows cut into batches, the range test 8 entries at a time where the CPU has
-// AVX-512, engine/range_test.hpp, and without it) against the scalar loop, byte for byte, for 1
+// AVX-512, engine/batch_fill.hpp, and without it) against the scalar loop, byte for byte, for 1
 // and 2 threads: on
 // grains around a big sphere, whose row is longer than a batch, shaken (contacts open, close and
 // end between evaluations).
@@ -180,9 +180,9 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
         const PairLaw<typename Law::tangential_type, ScalarOnly> reference{ScalarOnly{}};
         static_assert(!batch::BatchOf<std::remove_cvref_t<decltype(reference)>>::supported);
         for (const int threads : {1, 2, -1, -2}) {  // negative: without the AVX-512 test
-          range_test::disable_avx512(threads < 0);
+          batch_fill::disable_avx512(threads < 0);
           const Evaluated a = forces_with(s, law, std::abs(threads));
-          range_test::disable_avx512(false);
+          batch_fill::disable_avx512(false);
           const Evaluated b = forces_with(s, reference, std::abs(threads));
           for (const auto member : {&Particles::fx, &Particles::fy, &Particles::fz, &Particles::tx,
                                     &Particles::ty, &Particles::tz})

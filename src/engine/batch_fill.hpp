@@ -1,14 +1,19 @@
 #pragma once
-/// \file The range test of the batched force loop (engine/forces.hpp, stage 1a) for 8 list
-/// entries at once with AVX-512, and the per-particle (x, y, z, R) records it reads.
+/// \file Stage 1 of the batched force loop (engine/forces.hpp) 8 list entries or lanes at a time
+/// with AVX-512, and the per-particle records it reads (written by the drift of each step).
 ///
-/// The scalar range test loads x, y, z and R of both particles of an entry from four arrays and
-/// appends the entry to the batch without a branch: ~35 instructions per entry, a quarter of a
-/// step. Here 8 entries share one pass: the two particles' records are loaded as one 32-byte
-/// vector each and transposed in registers, the test is computed on 8 lanes, and the in-range
-/// entries are compressed into the batch in entry order. The arithmetic is the scalar test's,
-/// operation for operation (IEEE, -ffp-contract=off), so the same entries are appended with the
-/// same dx, dy, dz, bit for bit (tests/unit/test_force_loop.cpp compares the two).
+/// The scalar fill loads, for every list entry, x, y, z and R of both particles from four arrays
+/// (the range test, ~35 instructions per entry), and then for every in-range entry 16 values from
+/// 8 more arrays (the lane data), all with scalar loads and stores: ~60 % of a step. Here:
+///  - test8: 8 entries share one pass; the two particles' (x, y, z, R) records are loaded as one
+///    32-byte vector each and transposed in registers, the test is computed on 8 lanes, and the
+///    in-range entries (index, partner, row, dx, dy, dz, spring, flags) are compressed into the
+///    batch in entry order;
+///  - lane_data8: 8 lanes share one pass; the two particles' (v, m, w, R) records are one 64-byte
+///    vector each, transposed, and the lane data computed and stored as vectors.
+/// The arithmetic is the scalar fill's, operation for operation (IEEE, -ffp-contract=off), so the
+/// batch is the same bit for bit (tests/unit/test_force_loop.cpp compares the batched loop, with
+/// and without these, with the scalar loop).
 #include <cstddef>
 #include <cstdint>
 
@@ -16,7 +21,7 @@
 
 #if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
 #include <immintrin.h>
-#define TILTDEM_RANGE_TEST_AVX512 1
+#define TILTDEM_BATCH_FILL_AVX512 1
 #endif
 
 namespace tiltdem {
@@ -26,7 +31,12 @@ struct alignas(32) PosR {
   double x, y, z, r;
 };
 
-namespace range_test {
+/// Velocity, mass, angular velocity and radius of one particle, aligned for one vector load.
+struct alignas(64) KinR {
+  double vx, vy, vz, m, wx, wy, wz, r;
+};
+
+namespace batch_fill {
 
 /// Inputs of a range test over the entries e0 + k, k in [0, n) of consecutive rows.
 struct Entries {
@@ -44,6 +54,8 @@ struct Entries {
 struct Lanes {
   std::uint32_t *e, *j, *r;
   double *dx, *dy, *dz;
+  double *xix, *xiy, *xiz;  // the entry's spring
+  long long* flags;         // the entry's flags
 };
 
 /// True when the AVX-512 test runs: this CPU has AVX-512 and the test is not switched off.
@@ -52,12 +64,12 @@ bool avx512();
 /// range test is then checked on this machine too).
 void disable_avx512(bool off);
 
-#ifdef TILTDEM_RANGE_TEST_AVX512
+#ifdef TILTDEM_BATCH_FILL_AVX512
 namespace detail {
 // GCC vector types for the transposes (__builtin_shufflevector: GCC 12's _mm512_castpd256_pd512
 // and _mm512_unpacklo_pd trip -Wmaybe-uninitialized on their undefined operand).
 using V4 = double __attribute__((vector_size(32), may_alias));
-using V8 = double __attribute__((vector_size(64)));
+using V8 = double __attribute__((vector_size(64), may_alias));
 
 /// The 8 records at p[idx[0..7]] transposed into x, y, z, r vectors (lane q = record q).
 __attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const PosR* p,
@@ -81,6 +93,7 @@ __attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const
   r = reinterpret_cast<__m512d>(__builtin_shufflevector(t1, t3, 2, 3, 10, 11, 6, 7, 14, 15));
 }
 }  // namespace detail
+using detail::V8;
 
 /// The range test of entries [0, n8) (n8 a multiple of 8): the in-range ones are appended from
 /// lane `c` on (returns the new count), the state of the out-of-reach ones is reset (flags 0,
@@ -136,6 +149,25 @@ __attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries
                         _mm256_maskz_compress_epi32(keep, j));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.r + c),
                         _mm256_maskz_compress_epi32(keep, rel));
+    // Springs of the 8 entries (24 consecutive doubles) into x, y, z vectors, and the flags.
+    const double* h = &in.hist[k].x;
+    const V8 ha = reinterpret_cast<V8>(_mm512_loadu_pd(h));
+    const V8 hb = reinterpret_cast<V8>(_mm512_loadu_pd(h + 8));
+    const V8 hc = reinterpret_cast<V8>(_mm512_loadu_pd(h + 16));
+    const V8 hx = __builtin_shufflevector(__builtin_shufflevector(ha, hb, 0, 3, 6, 9, 12, 15, 0, 0),
+                                          hc, 0, 1, 2, 3, 4, 5, 10, 13);
+    const V8 hy = __builtin_shufflevector(__builtin_shufflevector(ha, hb, 1, 4, 7, 10, 13, 0, 0, 0),
+                                          hc, 0, 1, 2, 3, 4, 8, 11, 14);
+    const V8 hz = __builtin_shufflevector(__builtin_shufflevector(ha, hb, 2, 5, 8, 11, 14, 0, 0, 0),
+                                          hc, 0, 1, 2, 3, 4, 9, 12, 15);
+    _mm512_storeu_pd(out_lanes.xix + c,
+                     _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hx)));
+    _mm512_storeu_pd(out_lanes.xiy + c,
+                     _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hy)));
+    _mm512_storeu_pd(out_lanes.xiz + c,
+                     _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hz)));
+    _mm512_storeu_si512(out_lanes.flags + c,
+                        _mm512_maskz_compress_epi64(keep, _mm512_maskz_cvtepu8_epi64(0xFF, fl)));
     _mm512_storeu_pd(out_lanes.dx + c, _mm512_maskz_compress_pd(keep, dx));
     _mm512_storeu_pd(out_lanes.dy + c, _mm512_maskz_compress_pd(keep, dy));
     _mm512_storeu_pd(out_lanes.dz + c, _mm512_maskz_compress_pd(keep, dz));
@@ -143,7 +175,67 @@ __attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries
   }
   return c;
 }
+
+namespace detail {
+/// The 8 records at p[idx[0..7]] transposed: out[f] holds field f of records 0..7.
+__attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const KinR* p,
+                                                                           const std::uint32_t* idx,
+                                                                           V8 (&out)[8]) {
+  V8 a[8];
+  for (int q = 0; q < 8; ++q) a[q] = *reinterpret_cast<const V8*>(&p[idx[q]].vx);
+  V8 t[8], u[8];
+  for (int q = 0; q < 8; q += 2) {  // even and odd fields of records q, q + 1
+    t[q] = __builtin_shufflevector(a[q], a[q + 1], 0, 8, 2, 10, 4, 12, 6, 14);
+    t[q + 1] = __builtin_shufflevector(a[q], a[q + 1], 1, 9, 3, 11, 5, 13, 7, 15);
+  }
+  for (int q = 0; q < 8; q += 4) {  // fields (0, 4), (2, 6), (1, 5), (3, 7) of 4 records
+    u[q] = __builtin_shufflevector(t[q], t[q + 2], 0, 1, 8, 9, 4, 5, 12, 13);
+    u[q + 1] = __builtin_shufflevector(t[q], t[q + 2], 2, 3, 10, 11, 6, 7, 14, 15);
+    u[q + 2] = __builtin_shufflevector(t[q + 1], t[q + 3], 0, 1, 8, 9, 4, 5, 12, 13);
+    u[q + 3] = __builtin_shufflevector(t[q + 1], t[q + 3], 2, 3, 10, 11, 6, 7, 14, 15);
+  }
+  out[0] = __builtin_shufflevector(u[0], u[4], 0, 1, 2, 3, 8, 9, 10, 11);
+  out[4] = __builtin_shufflevector(u[0], u[4], 4, 5, 6, 7, 12, 13, 14, 15);
+  out[2] = __builtin_shufflevector(u[1], u[5], 0, 1, 2, 3, 8, 9, 10, 11);
+  out[6] = __builtin_shufflevector(u[1], u[5], 4, 5, 6, 7, 12, 13, 14, 15);
+  out[1] = __builtin_shufflevector(u[2], u[6], 0, 1, 2, 3, 8, 9, 10, 11);
+  out[5] = __builtin_shufflevector(u[2], u[6], 4, 5, 6, 7, 12, 13, 14, 15);
+  out[3] = __builtin_shufflevector(u[3], u[7], 0, 1, 2, 3, 8, 9, 10, 11);
+  out[7] = __builtin_shufflevector(u[3], u[7], 4, 5, 6, 7, 12, 13, 14, 15);
+}
+}  // namespace detail
+
+/// Where the lane data go (PairBatch fields).
+struct LaneData {
+  double *ri, *rj, *mi, *mj, *dvx, *dvy, *dvz, *wsx, *wsy, *wsz;
+};
+
+/// Lane data of lanes [0, c8) (c8 a multiple of 8) from the records of their particles: lane k
+/// has particles base + r[k] and j[k]. The scalar fill's arithmetic, operation for operation.
+__attribute__((target("arch=x86-64-v4"))) inline void lane_data8(
+    const KinR* rec, std::uint32_t base, const std::uint32_t* r, const std::uint32_t* j,
+    std::size_t c8, const LaneData& out) {
+  for (std::size_t k = 0; k < c8; k += 8) {
+    alignas(32) std::uint32_t ii[8];
+    for (int q = 0; q < 8; ++q) ii[q] = base + r[k + q];
+    V8 a[8], b[8];
+    detail::load8(rec, ii, a);
+    detail::load8(rec, j + k, b);
+    // fields: 0 vx, 1 vy, 2 vz, 3 m, 4 wx, 5 wy, 6 wz, 7 r
+    const V8 ri = a[7], rj = b[7];
+    *reinterpret_cast<V8*>(out.ri + k) = ri;
+    *reinterpret_cast<V8*>(out.rj + k) = rj;
+    *reinterpret_cast<V8*>(out.mi + k) = a[3];
+    *reinterpret_cast<V8*>(out.mj + k) = b[3];
+    *reinterpret_cast<V8*>(out.dvx + k) = a[0] - b[0];
+    *reinterpret_cast<V8*>(out.dvy + k) = a[1] - b[1];
+    *reinterpret_cast<V8*>(out.dvz + k) = a[2] - b[2];
+    *reinterpret_cast<V8*>(out.wsx + k) = ri * a[4] + rj * b[4];
+    *reinterpret_cast<V8*>(out.wsy + k) = ri * a[5] + rj * b[5];
+    *reinterpret_cast<V8*>(out.wsz + k) = ri * a[6] + rj * b[6];
+  }
+}
 #endif
 
-}  // namespace range_test
+}  // namespace batch_fill
 }  // namespace tiltdem
