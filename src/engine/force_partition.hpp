@@ -38,10 +38,19 @@ struct ForcePartition {
   std::vector<std::uint32_t> defer_slot;   // per deferred entry, in entry order: its slot
   std::vector<DeferredContribution> slots;
   std::vector<RowSum> own;  // per band particle
-  std::vector<PosR> posr;   // per particle, (x, y, z, R) of this step (engine/batch_fill.hpp)
-  std::vector<KinR> kinr;   // per particle, (v, m, w, R) of this step
-  /// The batched force loop reads `posr` and `kinr` (this CPU runs the AVX-512 fill).
-  static bool wants_posr() { return batch_fill::avx512(); }
+  // The batched fill's records (engine/batch_fill.hpp), per particle, of this step; used when
+  // `records` (set by the force loop from wants_records).
+  std::vector<PosR> posr;  // (x, y, z, R)
+  std::vector<KinR> kinr;  // (v, m, w, R)
+  bool records = false;
+  /// Largest N that uses the records: they add 96 bytes per particle to write and read every
+  /// step, which pays while the particle arrays stay in cache (N = 16 000, one thread: +16 %) and
+  /// costs beyond (N = 64 000: -10 % with one thread, -25 % with two; docs/performance.md).
+  static constexpr std::size_t records_max_particles = 32768;
+  /// The force loop of n particles uses the records: AVX-512 and n <= records_max_particles.
+  static bool wants_records(std::size_t n) {
+    return n <= records_max_particles && batch_fill::avx512();
+  }
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the
   /// thread count changed.

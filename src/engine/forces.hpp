@@ -62,8 +62,8 @@ struct KickParams {
   double h = 0.0;  // dt / 2
   Vec3 g{};
   bool freeze = false;
-  bool zeroed = false;      // the force and torque arrays are zero already (System::step's drift)
-  bool posr_fresh = false;  // part.posr holds this state's records (System::step's drift)
+  bool zeroed = false;  // the force and torque arrays are zero already (System::step's drift)
+  bool records_fresh = false;  // part.posr/kinr hold this state (System::step's drift wrote them)
 };
 
 /// The force loop over rows [row0, row1) and their walls. `Parallel`: rows of one chunk of a
@@ -343,7 +343,7 @@ struct PairLoop {
     std::uint32_t k0 = 0;    // entries [0, k0) tested
     std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
 #ifdef TILTDEM_BATCH_FILL_AVX512
-    if (batch_fill::avx512()) {
+    if (part.records) {
       // 8 entries at a time (engine/batch_fill.hpp), the last ne % 8 below.
       const std::uint32_t n8 = ne & ~7u;
       const batch_fill::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
@@ -405,7 +405,7 @@ struct PairLoop {
     const double* __restrict mass = p.mass.data();
     std::size_t c8 = 0;  // lanes [0, c8) from the records, 8 at a time
 #ifdef TILTDEM_BATCH_FILL_AVX512
-    if (c_simd > 0 || batch_fill::avx512()) {
+    if (part.records) {
       c8 = c & ~std::size_t{7};
       const batch_fill::LaneData out{b.ri,  b.rj,  b.mi,  b.mj,  b.dvx,
                                      b.dvy, b.dvz, b.wsx, b.wsy, b.wsz};
@@ -619,15 +619,14 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   const auto n = static_cast<std::uint32_t>(p.size());
   const auto nw = static_cast<std::uint32_t>(nl.wall_particle.size());
   part.update(nl, n, threads);
-  if constexpr (batch::BatchOf<Law>::supported) {
-    if (part.wants_posr() && !(kick.posr_fresh && part.posr.size() == n)) {
-      part.posr.resize(n);
-      part.kinr.resize(n);
-      for (std::uint32_t i = 0; i < n; ++i) {
-        part.posr[i] = PosR{p.x[i], p.y[i], p.z[i], p.radius[i]};
-        part.kinr[i] =
-            KinR{p.vx[i], p.vy[i], p.vz[i], p.mass[i], p.wx[i], p.wy[i], p.wz[i], p.radius[i]};
-      }
+  part.records = batch::BatchOf<Law>::supported && part.wants_records(n);
+  if (part.records && !(kick.records_fresh && part.posr.size() == n)) {
+    part.posr.resize(n);
+    part.kinr.resize(n);
+    for (std::uint32_t i = 0; i < n; ++i) {
+      part.posr[i] = PosR{p.x[i], p.y[i], p.z[i], p.radius[i]};
+      part.kinr[i] =
+          KinR{p.vx[i], p.vy[i], p.vz[i], p.mass[i], p.wx[i], p.wy[i], p.wz[i], p.radius[i]};
     }
   }
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));

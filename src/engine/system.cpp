@@ -55,7 +55,7 @@ void System::compute_forces(const ForcePass& pass) {
   kp.on = pass.kick;
   kp.freeze = pass.freeze;
   kp.zeroed = pass.zeroed;
-  kp.posr_fresh = pass.posr_fresh;
+  kp.records_fresh = pass.records_fresh;
   kp.h = 0.5 * dt;
   kp.g = gravity_;
   const int t = usable_threads(threads);
@@ -160,7 +160,7 @@ void System::step(const Vec3& gravity_next) {
   // test's position records written on the way (when the force loop uses them).
   PosR* posr = nullptr;
   KinR* kinr = nullptr;
-  if (partition_.wants_posr()) {
+  if (partition_.wants_records(n)) {
     partition_.posr.resize(n);
     partition_.kinr.resize(n);
     posr = partition_.posr.data();
@@ -195,7 +195,7 @@ void System::step(const Vec3& gravity_next) {
   // Forces of the new positions, and the second half kick with the gravity of the new time.
   contact.dt = dt;
   gravity_ = gravity_next;
-  compute_forces({.kick = true, .zeroed = true, .posr_fresh = posr != nullptr});
+  compute_forces({.kick = true, .zeroed = true, .records_fresh = posr != nullptr});
   time += dt;
   ++step_count;
 }

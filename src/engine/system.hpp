@@ -88,10 +88,10 @@ class System {
  private:
   /// How compute_forces runs.
   struct ForcePass {
-    bool kick = false;        // also the second half kick with gravity_ (inside the force loop)
-    bool freeze = false;      // springs of touching pairs keep their value (compute_forces_frozen)
-    bool zeroed = false;      // the force arrays are zero already (step's drift cleared them)
-    bool posr_fresh = false;  // step's drift wrote the range test's records (ForcePartition)
+    bool kick = false;    // also the second half kick with gravity_ (inside the force loop)
+    bool freeze = false;  // springs of touching pairs keep their value (compute_forces_frozen)
+    bool zeroed = false;  // the force arrays are zero already (step's drift cleared them)
+    bool records_fresh = false;  // step's drift wrote the batched fill's records (ForcePartition)
   };
   /// Contact forces of the current state.
   void compute_forces(const ForcePass& pass);
