@@ -97,14 +97,12 @@ using detail::V8;
 
 /// The range test of entries [0, n8) (n8 a multiple of 8): the in-range ones are appended from
 /// lane `c` on (returns the new count), the state of the out-of-reach ones is reset (flags 0,
-/// spring 0), and with `out_flag` not null, out_flag[k] is 1 for an entry out of reach and 0
-/// otherwise. Up to 7 places past the last appended lane are overwritten (the lane arrays have 8
-/// places of slack).
+/// spring 0). Up to 7 places past the last appended lane are overwritten (the lane arrays have 8
+/// places of slack). For the serial force loop (no deferred slots of band particles).
 __attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries& in,
                                                                    std::size_t n8,
                                                                    const Lanes& out_lanes,
-                                                                   std::size_t c,
-                                                                   std::uint8_t* out_flag) {
+                                                                   std::size_t c) {
   const __m512d range = _mm512_set1_pd(in.range), margin = _mm512_set1_pd(in.apart_margin);
   const __m256i base = _mm256_set1_epi32(static_cast<int>(in.base));
   const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
@@ -137,9 +135,6 @@ __attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries
       in.flags[k + q] = 0;
       in.hist[k + q] = Vec3{};
     }
-    if (out_flag != nullptr)
-      _mm_storel_epi64(reinterpret_cast<__m128i*>(out_flag + k),
-                       _mm_maskz_mov_epi8(out, _mm_set1_epi8(1)));
     const __mmask8 keep = static_cast<__mmask8>(~out);
     const __m256i e = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(in.e0 + k)), step);
     const __m256i j = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(in.partner + k));

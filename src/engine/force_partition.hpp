@@ -47,9 +47,10 @@ struct ForcePartition {
   /// step, which pays while the particle arrays stay in cache (N = 16 000, one thread: +16 %) and
   /// costs beyond (N = 64 000: -10 % with one thread, -25 % with two; docs/performance.md).
   static constexpr std::size_t records_max_particles = 32768;
-  /// The force loop of n particles uses the records: AVX-512 and n <= records_max_particles.
-  static bool wants_records(std::size_t n) {
-    return n <= records_max_particles && batch_fill::avx512();
+  /// The force loop of n particles on `threads` threads uses the records: AVX-512, n <=
+  /// records_max_particles, one thread (with two, N = 16 000 gained nothing from them).
+  static bool wants_records(std::size_t n, int threads) {
+    return threads == 1 && n <= records_max_particles && batch_fill::avx512();
   }
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the

@@ -288,7 +288,6 @@ struct PairLoop {
     std::uint32_t r[batch::PairBatch::capacity + 8];  // row, relative to the batch's first row
     std::uint32_t slot[batch::PairBatch::capacity];   // deferred slot or none (Parallel)
     std::uint32_t row_of[batch::PairBatch::capacity + 16];  // fill: row of each entry
-    std::uint8_t out[batch::PairBatch::capacity];           // fill: entry out of reach (Parallel)
     RowSum acc[batch_rows + 1];                             // own-row sums
   };
   static constexpr std::uint32_t no_slot = ~std::uint32_t{0};
@@ -343,7 +342,8 @@ struct PairLoop {
     std::uint32_t k0 = 0;    // entries [0, k0) tested
     std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
 #ifdef TILTDEM_BATCH_FILL_AVX512
-    if (part.records) {
+    // (the records are used by the serial loop only: ForcePartition::wants_records)
+    if (!Parallel && part.records) {
       // 8 entries at a time (engine/batch_fill.hpp), the last ne % 8 below.
       const std::uint32_t n8 = ne & ~7u;
       const batch_fill::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
@@ -351,21 +351,7 @@ struct PairLoop {
                                    apart_margin,     idle};
       const batch_fill::Lanes lanes{li.e, li.j,  li.r,  b.dx,  b.dy,
                                     b.dz, b.xix, b.xiy, b.xiz, b.flags};
-      std::uint8_t* out_flag = nullptr;
-      if constexpr (Parallel) out_flag = li.out;
-      c = batch_fill::test8(in, n8, lanes, c, out_flag);
-      if constexpr (Parallel) {  // deferred slots, in entry order (the batch was empty: c0 = 0)
-        std::size_t lane = 0;
-        for (std::uint32_t q = 0; q < n8; ++q) {
-          std::uint32_t slot = no_slot;
-          if (band[partner[e0 + q]]) slot = defer_slot[dc++];
-          if (li.out[q]) {
-            if (slot != no_slot) slots[slot].active = 0;
-          } else {
-            li.slot[lane++] = slot;
-          }
-        }
-      }
+      c = batch_fill::test8(in, n8, lanes, c);
       k0 = n8;
       c_simd = c;
     }
@@ -405,7 +391,7 @@ struct PairLoop {
     const double* __restrict mass = p.mass.data();
     std::size_t c8 = 0;  // lanes [0, c8) from the records, 8 at a time
 #ifdef TILTDEM_BATCH_FILL_AVX512
-    if (part.records) {
+    if (!Parallel && part.records) {
       c8 = c & ~std::size_t{7};
       const batch_fill::LaneData out{b.ri,  b.rj,  b.mi,  b.mj,  b.dvx,
                                      b.dvy, b.dvz, b.wsx, b.wsy, b.wsz};
@@ -619,7 +605,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   const auto n = static_cast<std::uint32_t>(p.size());
   const auto nw = static_cast<std::uint32_t>(nl.wall_particle.size());
   part.update(nl, n, threads);
-  part.records = batch::BatchOf<Law>::supported && part.wants_records(n);
+  part.records = batch::BatchOf<Law>::supported && part.wants_records(n, threads);
   if (part.records && !(kick.records_fresh && part.posr.size() == n)) {
     part.posr.resize(n);
     part.kinr.resize(n);

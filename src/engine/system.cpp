@@ -158,16 +158,16 @@ void System::step(const Vec3& gravity_next) {
   const float* bz = track ? neighbors.bz.data() : nullptr;
   // First half kick + drift, and the largest displacement since the last build; the range
   // test's position records written on the way (when the force loop uses them).
+  double max_d2 = 0.0;
+  const int t = usable_threads(threads);
   PosR* posr = nullptr;
   KinR* kinr = nullptr;
-  if (partition_.wants_records(n)) {
+  if (partition_.wants_records(n, t)) {
     partition_.posr.resize(n);
     partition_.kinr.resize(n);
     posr = partition_.posr.data();
     kinr = partition_.kinr.data();
   }
-  double max_d2 = 0.0;
-  const int t = usable_threads(threads);
   if (t == 1 || n < 64) {
     max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr, kinr);
   } else {
