@@ -156,8 +156,8 @@ void System::step(const Vec3& gravity_next) {
   const float* bx = track ? neighbors.bx.data() : nullptr;
   const float* by = track ? neighbors.by.data() : nullptr;
   const float* bz = track ? neighbors.bz.data() : nullptr;
-  // First half kick + drift, and the largest displacement since the last build; the range
-  // test's position records written on the way (when the force loop uses them).
+  // First half kick + drift, and the largest displacement since the last build; the batched
+  // fill's records written on the way (when the force loop uses them: one thread, small N).
   double max_d2 = 0.0;
   const int t = usable_threads(threads);
   PosR* posr = nullptr;
