@@ -38,6 +38,20 @@ struct alignas(64) KinR {
 
 namespace batch_fill {
 
+/// The particle arrays the records are made of.
+struct RecordSource {
+  const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *mass, *radius;
+};
+
+/// The records of particles [a, b).
+inline void write_records(const RecordSource& s, std::size_t a, std::size_t b, PosR* posr,
+                          KinR* kinr) {
+  for (std::size_t i = a; i < b; ++i) {
+    posr[i] = PosR{s.x[i], s.y[i], s.z[i], s.radius[i]};
+    kinr[i] = KinR{s.vx[i], s.vy[i], s.vz[i], s.mass[i], s.wx[i], s.wy[i], s.wz[i], s.radius[i]};
+  }
+}
+
 /// Inputs of a range test over the entries e0 + k, k in [0, n) of consecutive rows.
 struct Entries {
   const PosR* posr;              // per particle

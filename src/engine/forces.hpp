@@ -320,48 +320,18 @@ struct PairLoop {
     const std::uint32_t base = cur.i, e0 = cur.e;
     std::uint32_t i = cur.i, dc = cur.dc;
     // (a) The rows: whole rows while their entries fit the batch; a row longer than the batch
-    // alone is cut. Then the row of every entry, without a branch per row: row r writes its index
-    // over `row_span` places from its first entry on, and the next row overwrites the excess
-    // (a row longer than row_span gets a loop). Then one flat loop over the entries: the exits of
-    // ~3.7-entry rows were a mispredicted branch per row.
+    // alone is cut (its next `cap` entries).
     while (i < row1 && i - base < batch_rows && offset[i + 1] - e0 <= cap) ++i;
-    std::uint32_t e1 = offset[i];
-    if (i == base) {  // row `base` alone exceeds the batch: its next `cap` entries
-      e1 = e0 + static_cast<std::uint32_t>(cap);
-      std::fill_n(li.row_of, cap, 0u);
-    } else {
-      for (std::uint32_t r = base; r < i; ++r) {
-        const std::uint32_t first = std::max(offset[r], e0) - e0;
-        std::uint32_t* __restrict dst = li.row_of + first;
-        for (std::uint32_t k = 0; k < row_span; ++k) dst[k] = r - base;
-        if (offset[r + 1] - offset[r] > row_span) [[unlikely]]
-          std::fill(li.row_of + first, li.row_of + (offset[r + 1] - e0), r - base);
-      }
-    }
-    const std::uint32_t ne = e1 - e0;
-    std::uint32_t k0 = 0;    // entries [0, k0) tested
-    std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
-#ifdef TILTDEM_BATCH_FILL_AVX512
-    // (the records are used by the serial loop only: ForcePartition::wants_records)
-    if (!Parallel && part.records) {
-      // 8 entries at a time (engine/batch_fill.hpp), the last ne % 8 below.
-      const std::uint32_t n8 = ne & ~7u;
-      const batch_fill::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
-                                   hist + e0,        base,         e0,        range,
-                                   apart_margin,     idle};
-      const batch_fill::Lanes lanes{li.e, li.j,  li.r,  b.dx,  b.dy,
-                                    b.dz, b.xix, b.xiy, b.xiz, b.flags};
-      c = batch_fill::test8(in, n8, lanes, c);
-      k0 = n8;
-      c_simd = c;
-    }
-#endif
-    for (std::uint32_t k = k0; k < ne; ++k) {
-      const std::uint32_t e = e0 + k, r = li.row_of[k], ii = base + r;
+    const bool cut = i == base;
+    const std::uint32_t e1 = cut ? e0 + static_cast<std::uint32_t>(cap) : offset[i];
+    // The range test of entry e (row base + r, whose centre and radius are given), appended at
+    // lane c without a branch.
+    const auto test = [&](std::uint32_t e, std::uint32_t r, double xi_, double yi, double zi,
+                          double ri) {
       const std::uint32_t j = partner[e];
-      const double dx = px[j] - px[ii], dy = py[j] - py[ii], dz = pz[j] - pz[ii];
+      const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
       const double d2 = dx * dx + dy * dy + dz * dz;
-      const double rsum = rad[ii] + rad[j];
+      const double rsum = ri + rad[j];
       const std::uint8_t f = flg[e];
       const bool out = out_of_reach(d2, rsum, range, f, idle);
       std::uint32_t slot = no_slot;
@@ -379,6 +349,48 @@ struct PairLoop {
       li.e[c] = e, li.j[c] = j, li.r[c] = r, li.slot[c] = slot;
       b.dx[c] = dx, b.dy[c] = dy, b.dz[c] = dz;
       c += !out;
+    };
+    std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
+    bool tested = false;
+#ifdef TILTDEM_BATCH_FILL_AVX512
+    // (the records are used by the serial loop only: ForcePartition::wants_records)
+    if (!Parallel && part.records) {
+      // 8 entries at a time (engine/batch_fill.hpp), which need the row of each entry: row r
+      // writes its index over `row_span` places from its first entry on, and the next row
+      // overwrites the excess (a row longer than row_span gets a loop). The last ne % 8 entries
+      // one by one.
+      if (cut) {
+        std::fill_n(li.row_of, cap, 0u);
+      } else {
+        for (std::uint32_t r = base; r < i; ++r) {
+          const std::uint32_t first = std::max(offset[r], e0) - e0;
+          std::uint32_t* __restrict dst = li.row_of + first;
+          for (std::uint32_t k = 0; k < row_span; ++k) dst[k] = r - base;
+          if (offset[r + 1] - offset[r] > row_span) [[unlikely]]
+            std::fill(li.row_of + first, li.row_of + (offset[r + 1] - e0), r - base);
+        }
+      }
+      const std::uint32_t ne = e1 - e0, n8 = ne & ~7u;
+      const batch_fill::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
+                                   hist + e0,        base,         e0,        range,
+                                   apart_margin,     idle};
+      const batch_fill::Lanes lanes{li.e, li.j,  li.r,  b.dx,  b.dy,
+                                    b.dz, b.xix, b.xiy, b.xiz, b.flags};
+      c = batch_fill::test8(in, n8, lanes, c);
+      c_simd = c;
+      for (std::uint32_t k = n8; k < ne; ++k) {
+        const std::uint32_t r = li.row_of[k], ii = base + r;
+        test(e0 + k, r, px[ii], py[ii], pz[ii], rad[ii]);
+      }
+      tested = true;
+    }
+#endif
+    if (!tested) {
+      for (std::uint32_t ii = base; ii < (cut ? base + 1 : i); ++ii) {
+        const double xi_ = px[ii], yi = py[ii], zi = pz[ii], ri = rad[ii];
+        const std::uint32_t eb = std::max(offset[ii], e0), ee = std::min(offset[ii + 1], e1);
+        for (std::uint32_t e = eb; e < ee; ++e) test(e, ii - base, xi_, yi, zi, ri);
+      }
     }
     cur = {i, e1, dc};
     // (b) Lane data.
@@ -609,11 +621,10 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   if (part.records && !(kick.records_fresh && part.posr.size() == n)) {
     part.posr.resize(n);
     part.kinr.resize(n);
-    for (std::uint32_t i = 0; i < n; ++i) {
-      part.posr[i] = PosR{p.x[i], p.y[i], p.z[i], p.radius[i]};
-      part.kinr[i] =
-          KinR{p.vx[i], p.vy[i], p.vz[i], p.mass[i], p.wx[i], p.wy[i], p.wz[i], p.radius[i]};
-    }
+    batch_fill::write_records(
+        {p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(), p.vz.data(), p.wx.data(),
+         p.wy.data(), p.wz.data(), p.mass.data(), p.radius.data()},
+        0, n, part.posr.data(), part.kinr.data());
   }
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));
   if (part.chunks == 1) {

@@ -119,12 +119,8 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
     z[i] += dt * vz[i];
     fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
   }
-  if (posr != nullptr) {  // the batched fill's records (engine/batch_fill.hpp)
-    for (std::size_t i = a; i < b; ++i) {
-      posr[i] = PosR{x[i], y[i], z[i], radius[i]};
-      kinr[i] = KinR{vx[i], vy[i], vz[i], mass[i], wx[i], wy[i], wz[i], radius[i]};
-    }
-  }
+  if (posr != nullptr)  // the batched fill's records (engine/batch_fill.hpp)
+    batch_fill::write_records({x, y, z, vx, vy, vz, wx, wy, wz, mass, radius}, a, b, posr, kinr);
   double m = 0.0;
   if (bx != nullptr) {
     for (std::size_t i = a; i < b; ++i) {

@@ -49,6 +49,24 @@ Evaluated forces_with(const System& s, const Law& law, int threads) {
   return c;
 }
 
+/// Forces, torques, springs, flags (pairs and walls) and contact counts of a and b are the same,
+/// byte for byte.
+void expect_same(const Evaluated& a, const Evaluated& b, int round) {
+  for (const auto member : {&Particles::fx, &Particles::fy, &Particles::fz, &Particles::tx,
+                            &Particles::ty, &Particles::tz})
+    EXPECT_TRUE(same_bytes(a.sys.particles.*member, b.sys.particles.*member)) << round;
+  EXPECT_TRUE(same_bytes(a.sys.neighbors.xi, b.sys.neighbors.xi)) << round;
+  EXPECT_TRUE(same_bytes(a.sys.neighbors.flags, b.sys.neighbors.flags)) << round;
+  EXPECT_TRUE(same_bytes(a.sys.neighbors.wall_xi, b.sys.neighbors.wall_xi)) << round;
+  EXPECT_TRUE(same_bytes(a.sys.neighbors.wall_flags, b.sys.neighbors.wall_flags)) << round;
+  EXPECT_EQ(a.st.touching, b.st.touching) << round;
+  EXPECT_EQ(a.st.sliding, b.st.sliding) << round;
+  EXPECT_EQ(a.st.bridges, b.st.bridges) << round;
+  EXPECT_EQ(a.st.active, b.st.active) << round;
+  EXPECT_EQ(a.st.wall_touching, b.st.wall_touching) << round;
+  EXPECT_EQ(a.st.max_overlap, b.st.max_overlap) << round;
+}
+
 }  // namespace
 
 TEST(ForceLoop, skipping_idle_pairs_changes_no_bit) {
@@ -93,16 +111,7 @@ TEST(ForceLoop, skipping_idle_pairs_changes_no_bit) {
         for (const int threads : {1, 2}) {
           const Evaluated a = forces_with(s, law, threads);  // batched, skipping
           const Evaluated b = forces_with(s, reference, threads);
-          for (const auto member : {&Particles::fx, &Particles::fy, &Particles::fz, &Particles::tx,
-                                    &Particles::ty, &Particles::tz})
-            EXPECT_TRUE(same_bytes(a.sys.particles.*member, b.sys.particles.*member)) << round;
-          EXPECT_TRUE(same_bytes(a.sys.neighbors.xi, b.sys.neighbors.xi)) << round;
-          EXPECT_TRUE(same_bytes(a.sys.neighbors.flags, b.sys.neighbors.flags)) << round;
-          EXPECT_TRUE(same_bytes(a.sys.neighbors.wall_xi, b.sys.neighbors.wall_xi)) << round;
-          EXPECT_EQ(a.st.touching, b.st.touching);
-          EXPECT_EQ(a.st.bridges, b.st.bridges);
-          EXPECT_EQ(a.st.active, b.st.active);
-          EXPECT_EQ(a.st.max_overlap, b.st.max_overlap);
+          expect_same(a, b, round);
           ++checked;
         }
       }
@@ -184,15 +193,7 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
           const Evaluated a = forces_with(s, law, std::abs(threads));
           batch_fill::disable_avx512(false);
           const Evaluated b = forces_with(s, reference, std::abs(threads));
-          for (const auto member : {&Particles::fx, &Particles::fy, &Particles::fz, &Particles::tx,
-                                    &Particles::ty, &Particles::tz})
-            EXPECT_TRUE(same_bytes(a.sys.particles.*member, b.sys.particles.*member)) << round;
-          EXPECT_TRUE(same_bytes(a.sys.neighbors.xi, b.sys.neighbors.xi)) << round;
-          EXPECT_TRUE(same_bytes(a.sys.neighbors.flags, b.sys.neighbors.flags)) << round;
-          EXPECT_TRUE(same_bytes(a.sys.neighbors.wall_xi, b.sys.neighbors.wall_xi)) << round;
-          EXPECT_EQ(a.st.touching, b.st.touching);
-          EXPECT_EQ(a.st.sliding, b.st.sliding);
-          EXPECT_EQ(a.st.max_overlap, b.st.max_overlap);
+          expect_same(a, b, round);
           ++checked;
           // entries whose contact ended since the last step (state reset by the range test)
           for (std::size_t e = 0; e < nl.flags.size(); ++e)
