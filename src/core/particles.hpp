@@ -3,6 +3,7 @@
 // particle's current memory slot; `id` is the stable identity (slots change when particles are
 // re-sorted in memory). All values are in the engine's reduced units (see units.hpp).
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -21,17 +22,39 @@ struct Particles {
   // Per-particle constants.
   std::vector<double> radius;
   std::vector<double> mass;
-  std::vector<double> inv_mass;     // 1/m
-  std::vector<double> inv_inertia;  // 1/I, I = 2/5 m R^2 (solid sphere)
+  // 1/m and 1/I, I = 2/5 m R^2 (solid sphere); 0 locks translation or rotation (tests). Empty
+  // while the inverses are computed (computes_inverses()): 16 bytes per particle less.
+  std::vector<double> inv_mass;
+  std::vector<double> inv_inertia;
   // Cold state.
-  std::vector<std::int64_t> id;
+  std::vector<std::int32_t> id;    // 32 bits: 4 bytes per particle (state files keep 64-bit ids)
   std::vector<double> x0, y0, z0;  // reference position (start of tilt) for displacements
+
+  /// The inverses of a solid sphere of mass m and radius r, as add() computes them.
+  static double sphere_inv_mass(double m) { return 1.0 / m; }
+  static double sphere_inv_inertia(double m, double r) { return 1.0 / (0.4 * m * r * r); }
+  /// True when inv_mass and inv_inertia are not stored but computed from mass and radius
+  /// (compute_inverses()).
+  bool computes_inverses() const { return computed_inverses_; }
+  double inverse_mass(std::size_t i) const {
+    return computed_inverses_ ? sphere_inv_mass(mass[i]) : inv_mass[i];
+  }
+  double inverse_inertia(std::size_t i) const {
+    return computed_inverses_ ? sphere_inv_inertia(mass[i], radius[i]) : inv_inertia[i];
+  }
+  /// Frees inv_mass and inv_inertia when every value is the one computed from mass and radius
+  /// (bit for bit; none is locked), and computes them from then on; returns whether it did.
+  bool compute_inverses();
+  /// Stores inv_mass and inv_inertia again (the computed values).
+  void store_inverses();
 
   std::size_t size() const { return x.size(); }
   bool empty() const { return x.empty(); }
 
-  /// Appends a particle at rest; density is the grain density in reduced units.
+  /// Appends a particle at rest; density is the grain density in reduced units. `pid` < 0: the
+  /// slot number; std::out_of_range when the id does not fit 32 bits (ids are 0 ... 2^31 - 2).
   std::size_t add(const Vec3& pos, double r, double density, std::int64_t pid = -1);
+  static constexpr std::int64_t max_id = std::numeric_limits<std::int32_t>::max() - 1;
   void clear();
   void reserve(std::size_t n);
 
@@ -48,6 +71,9 @@ struct Particles {
   void remove_if(std::span<const std::uint8_t> flags);
   /// Stores the current positions as the displacement reference.
   void set_reference_positions();
+
+ private:
+  bool computed_inverses_ = false;
 };
 
 }  // namespace tiltdem

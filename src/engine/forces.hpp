@@ -155,7 +155,7 @@ struct PairLoop {
   void kick_one(std::uint32_t i) const {
     if (kick.on) {
       const double h = kick.h;
-      const double im = p.inv_mass[i], ii = p.inv_inertia[i];
+      const double im = p.inverse_mass(i), ii = p.inverse_inertia(i);
       p.vx[i] += h * (p.fx[i] * im + kick.g.x);
       p.vy[i] += h * (p.fy[i] * im + kick.g.y);
       p.vz[i] += h * (p.fz[i] * im + kick.g.z);

@@ -33,7 +33,15 @@ void System::refresh_neighbors() {
   if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
 }
 
+void System::apply_inverse_policy() {
+  if (particles.size() > inverses_stored_up_to)
+    particles.compute_inverses();
+  else
+    particles.store_inverses();
+}
+
 void System::initialize(const Vec3& gravity) {
+  apply_inverse_policy();  // (first: the inverses freed before the list is allocated)
   gravity_ = gravity;
   contact.dt = dt;
   neighbors.range = law_range();
@@ -106,7 +114,23 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
                  const double* __restrict radius, const double* __restrict mass,
                  PosR* __restrict posr, KinR* __restrict kinr) {
   const double h = 0.5 * dt;
-  for (std::size_t i = a; i < b; ++i) {
+  if (inv_mass == nullptr) {  // computed inverses (Particles::computes_inverses)
+    for (std::size_t i = a; i < b; ++i) {
+      const double im = Particles::sphere_inv_mass(mass[i]);
+      const double ii = Particles::sphere_inv_inertia(mass[i], radius[i]);
+      vx[i] += h * (fx[i] * im + g.x);
+      vy[i] += h * (fy[i] * im + g.y);
+      vz[i] += h * (fz[i] * im + g.z);
+      wx[i] += h * tx[i] * ii;
+      wy[i] += h * ty[i] * ii;
+      wz[i] += h * tz[i] * ii;
+      x[i] += dt * vx[i];
+      y[i] += dt * vy[i];
+      z[i] += dt * vz[i];
+      fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
+    }
+  }
+  for (std::size_t i = a; i < b && inv_mass != nullptr; ++i) {
     const double im = inv_mass[i], ii = inv_inertia[i];
     vx[i] += h * (fx[i] * im + g.x);
     vy[i] += h * (fy[i] * im + g.y);
@@ -137,8 +161,9 @@ double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const V
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
                           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
                           p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
-                          p.inv_mass.data(), p.inv_inertia.data(), bx, by, bz, p.radius.data(),
-                          p.mass.data(), posr, kinr);
+                          p.computes_inverses() ? nullptr : p.inv_mass.data(),
+                          p.computes_inverses() ? nullptr : p.inv_inertia.data(), bx, by, bz,
+                          p.radius.data(), p.mass.data(), posr, kinr);
 }
 
 }  // namespace
@@ -246,8 +271,9 @@ double System::kinetic_energy() const {
   double e = 0.0;
   for (std::size_t i = 0; i < p.size(); ++i) {
     e += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
-    if (p.inv_inertia[i] > 0.0)  // 0 marks a rotation-locked particle
-      e += 0.5 / p.inv_inertia[i] * (p.wx[i] * p.wx[i] + p.wy[i] * p.wy[i] + p.wz[i] * p.wz[i]);
+    const double ii = p.inverse_inertia(i);
+    if (ii > 0.0)  // 0 marks a rotation-locked particle
+      e += 0.5 / ii * (p.wx[i] * p.wx[i] + p.wy[i] * p.wy[i] + p.wz[i] * p.wz[i]);
   }
   return e;
 }

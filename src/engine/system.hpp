@@ -51,6 +51,10 @@ class System {
   /// Threads for the step loop and neighbour builds (core/thread_team.hpp). Results are bitwise
   /// the same for any value (docs/performance.md).
   int threads = 1;
+  /// Up to this many particles 1/m and 1/I are stored; above, the kicks compute them (16 bytes
+  /// per particle less where the step waits on memory; the same values, bit for bit). Applied by
+  /// initialize() and restore_system().
+  std::size_t inverses_stored_up_to = 32768;
 
   /// Prepares lists and initial forces; call after filling particles/walls/contact/dt.
   void initialize(const Vec3& gravity);
@@ -62,6 +66,9 @@ class System {
   std::uint64_t rebuilds_since_sort() const { return rebuilds_since_sort_; }
   void set_rebuilds_since_sort(std::uint64_t k) { rebuilds_since_sort_ = k; }
 
+  /// Stores or computes the inverse masses and inertias as inverses_stored_up_to says (stored
+  /// whenever some particle is locked, i.e. has an inverse that is not the computed one).
+  void apply_inverse_policy();
   /// Reorders particles along the cell grid (improves memory locality); history is carried.
   void sort_spatially();
   /// Removes particles by flag (e.g. ejected over the downhill edge); history is carried.

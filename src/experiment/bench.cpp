@@ -55,8 +55,8 @@ void tile_packing(System&& base, double lx, double ly, int k, const Model& model
       const std::size_t s = q.add({b.x[i] + ox, b.y[i] + oy, b.z[i]}, b.radius[i], 1.0,
                                   static_cast<std::int64_t>(q.size()));
       q.mass[s] = b.mass[i];
-      q.inv_mass[s] = b.inv_mass[i];
-      q.inv_inertia[s] = b.inv_inertia[i];
+      q.inv_mass[s] = b.inverse_mass(i);  // (q stores its inverses until initialize)
+      q.inv_inertia[s] = b.inverse_inertia(i);
       q.set_vel(s, b.vel(i));
       q.set_omega(s, b.omega(i));
     }

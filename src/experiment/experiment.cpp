@@ -297,8 +297,10 @@ void load_packing_state(const std::string& path, const Model& model, System& sys
       p.wx[i] *= W, p.wy[i] *= W, p.wz[i] *= W;
       p.radius[i] *= L;
       p.mass[i] *= M;
-      p.inv_mass[i] = 1.0 / p.mass[i];
-      p.inv_inertia[i] = 1.0 / (0.4 * p.mass[i] * p.radius[i] * p.radius[i]);
+      if (!p.computes_inverses()) {
+        p.inv_mass[i] = Particles::sphere_inv_mass(p.mass[i]);
+        p.inv_inertia[i] = Particles::sphere_inv_inertia(p.mass[i], p.radius[i]);
+      }
     }
     for (auto& x : sys.neighbors.xi) x *= L;
     for (auto& x : sys.neighbors.wall_xi) x *= L;

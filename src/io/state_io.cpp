@@ -1,5 +1,7 @@
 #include "io/state_io.hpp"
 
+#include <fmt/format.h>
+
 #include <string>
 
 namespace tiltdem {
@@ -83,9 +85,12 @@ void store_system(const System& sys, StateData& out) {
   out.put("/particles/reference", interleave(p.x0, p.y0, p.z0), 3);
   out.put("/particles/radius", p.radius);
   out.put("/particles/mass", p.mass);
-  out.put("/particles/inv_mass", p.inv_mass);
-  out.put("/particles/inv_inertia", p.inv_inertia);
-  out.put("/particles/id", p.id);
+  std::vector<double> im(p.size()), ii(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i)
+    im[i] = p.inverse_mass(i), ii[i] = p.inverse_inertia(i);
+  out.put("/particles/inv_mass", std::move(im));
+  out.put("/particles/inv_inertia", std::move(ii));
+  out.put("/particles/id", std::vector<std::int64_t>(p.id.begin(), p.id.end()));
   const NeighborList& nl = sys.neighbors;
   out.put("/contacts/build_position", interleave(nl.bx, nl.by, nl.bz), 3);
   store_pairs(nl.pair_records(), "/contacts", out);
@@ -116,13 +121,24 @@ void restore_system(const StateData& in, System& sys) {
   p.mass = in.get<double>("/particles/mass");
   p.inv_mass = in.get<double>("/particles/inv_mass");
   p.inv_inertia = in.get<double>("/particles/inv_inertia");
-  p.id = in.get<std::int64_t>("/particles/id");
+  {
+    const auto& ids = in.get<std::int64_t>("/particles/id");
+    p.id.resize(ids.size());
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      if (ids[i] < 0 || ids[i] > Particles::max_id)
+        throw FileError(in.source, fmt::format("particle id {} out of range", ids[i]),
+                        fmt::format("ids are 0 ... {}; the file is damaged or not from tiltdem",
+                                    Particles::max_id));
+      p.id[i] = static_cast<std::int32_t>(ids[i]);
+    }
+  }
   for (const std::size_t s :
        {p.vx.size(), p.wx.size(), p.fx.size(), p.tx.size(), p.x0.size(), p.radius.size(),
         p.mass.size(), p.inv_mass.size(), p.inv_inertia.size(), p.id.size()})
     if (s != n)
       throw FileError(in.source, "particle arrays of different lengths",
                       "the file is damaged; use an earlier checkpoint");
+  sys.apply_inverse_policy();  // (before the list is allocated)
   std::vector<double> bx, by, bz;
   split(in.get<double>("/contacts/build_position", 3), bx, by, bz);
   if (bx.size() != n)

@@ -126,6 +126,55 @@ TEST(Determinism, same_configuration_gives_bitwise_identical_state) {
   EXPECT_EQ(a.time, b.time);
 }
 
+// Above System::inverses_stored_up_to the kicks compute 1/m and 1/I from mass and radius instead
+// of reading them (16 bytes per particle less): the same trajectory bit for bit, 1 and 2 threads;
+// a particle with a locked rotation (1/I = 0) keeps the stored inverses.
+TEST(Determinism, computed_inverses_give_the_bitwise_same_trajectory) {
+  for (const int threads : {1, 2}) {
+    System a, b;
+    a.threads = b.threads = threads;
+    b.inverses_stored_up_to = 0;
+    make_pile(a, 8);
+    make_pile(b, 8);
+    ASSERT_FALSE(a.particles.computes_inverses());
+    ASSERT_TRUE(b.particles.computes_inverses());
+    EXPECT_TRUE(b.particles.inv_mass.empty() && b.particles.inv_inertia.empty());
+    for (int k = 0; k < 2000; ++k) {
+      a.step(gravity);
+      b.step(gravity);
+    }
+    const Particles &p = a.particles, &q = b.particles;
+    for (const auto member :
+         {&Particles::x, &Particles::y, &Particles::z, &Particles::vx, &Particles::vy,
+          &Particles::vz, &Particles::wx, &Particles::wy, &Particles::wz, &Particles::fx,
+          &Particles::fy, &Particles::fz, &Particles::tx, &Particles::ty, &Particles::tz}) {
+      EXPECT_TRUE(same_bytes(p.*member, q.*member)) << threads;
+    }
+    EXPECT_TRUE(same_bytes(p.id, q.id));
+    EXPECT_TRUE(same_bytes(a.neighbors.xi, b.neighbors.xi));
+    EXPECT_EQ(a.kinetic_energy(), b.kinetic_energy());
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      EXPECT_EQ(q.inverse_mass(i), p.inv_mass[i]);
+      EXPECT_EQ(q.inverse_inertia(i), p.inv_inertia[i]);
+    }
+    // Stored again (a smaller system, or the policy changed): the same values.
+    b.particles.store_inverses();
+    EXPECT_TRUE(same_bytes(p.inv_mass, q.inv_mass));
+    EXPECT_TRUE(same_bytes(p.inv_inertia, q.inv_inertia));
+  }
+  System c;
+  c.inverses_stored_up_to = 0;
+  Rng rng(3);
+  random_packing(c.particles, 20, 0.5, 0.1, {0.0, 0.0, 0.0}, {4.0, 4.0, 8.0}, 0.0, rng);
+  c.particles.inv_inertia[3] = 0.0;  // rotation locked
+  c.walls = closed_box(4.0, 4.0, 8.0);
+  c.contact = contact_params(0.8, 0.4);
+  c.dt = c.contact.collision_time(0.5 * 0.729) / 50.0;
+  c.initialize(gravity);
+  EXPECT_FALSE(c.particles.computes_inverses());
+  EXPECT_EQ(c.particles.inverse_inertia(3), 0.0);
+}
+
 // Dense agitated pile: every touching pair is always in the list (checked against a brute-force
 // search every 25 steps) and the counter of contacts found outside the list stays 0.
 TEST(Determinism, no_missed_contacts_in_a_dense_run) {

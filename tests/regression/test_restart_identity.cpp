@@ -168,7 +168,7 @@ void restart_comparison(bool capillary, void (*damage)(System&) = nullptr) {
   System b = start(capillary);
   advance(b, k_steps);
   const std::uint64_t builds_at_restart = b.neighbors.stats.builds;
-  const std::vector<std::int64_t> order_at_restart = b.particles.id;
+  const std::vector<std::int32_t> order_at_restart = b.particles.id;
   const std::size_t touching = count_flags(b.neighbors.flags, pair_flag::touching);
   const std::size_t wall_touching = count_flags(b.neighbors.wall_flags, pair_flag::touching);
   std::size_t with_history = 0;
@@ -227,6 +227,30 @@ TEST(RestartIdentity, capillary_state_continues_bitwise_after_a_state_file_round
 
 // The comparison is sensitive to what the state file carries: dropping the tangential history
 // (dry) or the bridges (capillary) at the restart changes the trajectory.
+// State files keep 64-bit ids; one that does not fit the 32-bit ids in memory is refused by name.
+TEST(RestartIdentity, state_file_with_an_id_beyond_32_bits_is_refused) {
+  System s = empty_system(false);
+  s.particles.add({2.0, 2.0, 1.0}, 0.5, 1.0);
+  s.particles.add({3.5, 2.0, 1.0}, 0.5, 1.0);
+  s.initialize(gravity_at(0));
+  StateData d;
+  store_system(s, d);
+  d.source = "state.h5";
+  System ok = empty_system(false);
+  restore_system(d, ok);
+  EXPECT_EQ(ok.particles.id, s.particles.id);
+  d.put("/particles/id", std::vector<std::int64_t>{0, std::int64_t{1} << 33});
+  System bad = empty_system(false);
+  try {
+    restore_system(d, bad);
+    FAIL() << "an id of 2^33 was accepted";
+  } catch (const FileError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("state.h5"), std::string::npos) << m;
+    EXPECT_NE(m.find("particle id 8589934592 out of range"), std::string::npos) << m;
+  }
+}
+
 TEST(RestartIdentity, restart_without_the_pair_history_diverges) {
   restart_comparison(false, [](System& s) {
     for (auto& x : s.neighbors.xi) x = {};

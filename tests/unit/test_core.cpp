@@ -26,6 +26,16 @@ TEST(Particles, mass_and_inertia_of_a_solid_sphere) {
   EXPECT_NEAR(1.0 / p.inv_inertia[0], 0.1, 1e-15);
 }
 
+// Ids are 32-bit in memory (4 bytes per particle, docs/performance.md "Memory").
+TEST(Particles, ids_beyond_32_bits_are_refused) {
+  Particles p;
+  p.add({0, 0, 0}, 0.5, 1.0, Particles::max_id);
+  EXPECT_EQ(p.id[0], Particles::max_id);
+  EXPECT_THROW(p.add({1, 0, 0}, 0.5, 1.0, Particles::max_id + 1), std::out_of_range);
+  EXPECT_THROW(p.add({1, 0, 0}, 0.5, 1.0, std::int64_t{1} << 40), std::out_of_range);
+  EXPECT_EQ(p.size(), 1u);
+}
+
 TEST(Rng, same_seed_same_stream_and_state_restores) {
   Rng a(42), b(42);
   for (int k = 0; k < 10; ++k) EXPECT_EQ(a.next(), b.next());
