@@ -1,5 +1,7 @@
 #include "core/particles.hpp"
 
+#include <cmath>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -32,7 +34,9 @@ std::size_t Particles::add(const Vec3& pos, double r, double density, std::int64
     inv_inertia.push_back(sphere_inv_inertia(m, r));
   }
   id.push_back(static_cast<std::int32_t>(v));
-  x0.push_back(pos.x), y0.push_back(pos.y), z0.push_back(pos.z);
+  x0.push_back(to_reference_units(pos.x));
+  y0.push_back(to_reference_units(pos.y));
+  z0.push_back(to_reference_units(pos.z));
   return k;
 }
 
@@ -88,10 +92,15 @@ void Particles::remove_if(std::span<const std::uint8_t> flags) {
   });
 }
 
+std::int32_t Particles::to_reference_units(double c) {
+  constexpr double hi = std::numeric_limits<std::int32_t>::max();
+  const double u = std::nearbyint(c / reference_quantum);  // exact scaling by a power of two
+  if (!(u > -hi)) return -std::numeric_limits<std::int32_t>::max();  // (and NaN)
+  return u < hi ? static_cast<std::int32_t>(u) : std::numeric_limits<std::int32_t>::max();
+}
+
 void Particles::set_reference_positions() {
-  x0 = x;
-  y0 = y;
-  z0 = z;
+  for (std::size_t i = 0; i < size(); ++i) set_reference(i, pos(i));
 }
 
 }  // namespace tiltdem

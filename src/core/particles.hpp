@@ -27,8 +27,15 @@ struct Particles {
   std::vector<double> inv_mass;
   std::vector<double> inv_inertia;
   // Cold state.
-  std::vector<std::int32_t> id;    // 32 bits: 4 bytes per particle (state files keep 64-bit ids)
-  std::vector<double> x0, y0, z0;  // reference position (start of tilt) for displacements
+  std::vector<std::int32_t> id;  // 32 bits: 4 bytes per particle (state files keep 64-bit ids)
+  // Reference position (start of tilt) for displacements, in 32-bit fixed point: integer
+  // multiples of reference_quantum (12 bytes per particle less than doubles). Only measurements
+  // read it; use reference(), displacement(), set_reference().
+  std::vector<std::int32_t> x0, y0, z0;
+  /// 2^-20 D: displacements are resolved to 9.5e-7 D, references cover |x| < 2048 D.
+  static constexpr double reference_quantum = 0x1p-20;
+  /// A coordinate in reference units (rounded to nearest; clamped to the 32-bit range).
+  static std::int32_t to_reference_units(double c);
 
   /// The inverses of a solid sphere of mass m and radius r, as add() computes them.
   static double sphere_inv_mass(double m) { return 1.0 / m; }
@@ -71,6 +78,23 @@ struct Particles {
   void remove_if(std::span<const std::uint8_t> flags);
   /// Stores the current positions as the displacement reference.
   void set_reference_positions();
+  /// The reference position of particle i (a multiple of reference_quantum per coordinate).
+  Vec3 reference(std::size_t i) const {
+    return Vec3{x0[i] * reference_quantum, y0[i] * reference_quantum, z0[i] * reference_quantum};
+  }
+  /// Sets it to `r` rounded to the quantum.
+  void set_reference(std::size_t i, const Vec3& r) {
+    x0[i] = to_reference_units(r.x), y0[i] = to_reference_units(r.y),
+    z0[i] = to_reference_units(r.z);
+  }
+  /// Position minus reference, both rounded to the quantum: exactly 0 right after
+  /// set_reference_positions(), within sqrt(3)/2 quantum of the true displacement otherwise.
+  Vec3 displacement(std::size_t i) const {
+    const auto d = [](double c, std::int32_t r) {
+      return static_cast<double>(std::int64_t{to_reference_units(c)} - r) * reference_quantum;
+    };
+    return Vec3{d(x[i], x0[i]), d(y[i], y0[i]), d(z[i], z0[i])};
+  }
 
  private:
   bool computed_inverses_ = false;

@@ -292,7 +292,7 @@ void load_packing_state(const std::string& path, const Model& model, System& sys
     const double V = L / T, W = 1.0 / T;
     for (std::size_t i = 0; i < p.size(); ++i) {
       p.x[i] *= L, p.y[i] *= L, p.z[i] *= L;
-      p.x0[i] *= L, p.y0[i] *= L, p.z0[i] *= L;
+      p.set_reference(i, p.reference(i) * L);
       p.vx[i] *= V, p.vy[i] *= V, p.vz[i] *= V;
       p.wx[i] *= W, p.wy[i] *= W, p.wz[i] *= W;
       p.radius[i] *= L;
@@ -703,7 +703,7 @@ void Experiment::snapshot(const std::string& why) {
     id[i] = static_cast<double>(p.id[i]);
     const Vec3 v = p.vel(i) * u.velocity();
     const Vec3 w = p.omega(i) * u.angular_velocity();
-    const Vec3 dx = Vec3{p.x[i] - p.x0[i], p.y[i] - p.y0[i], p.z[i] - p.z0[i]} * u.length;
+    const Vec3 dx = p.displacement(i) * u.length;
     for (int k = 0; k < 3; ++k) {
       vel[3 * i + k] = v[k];
       omega[3 * i + k] = w[k];

@@ -168,8 +168,7 @@ Observables compute_observables(const Particles& p, std::span<const std::uint8_t
       speed_sum_surface += speed;
       if (speed >= v2) ++o.n_fast_surface;
     }
-    const double dx = p.x[i] - p.x0[i], dy = p.y[i] - p.y0[i], dz = p.z[i] - p.z0[i];
-    const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+    const double d = norm(p.displacement(i));
     o.sum_displacement += d;
     o.max_displacement = std::max(o.max_displacement, d);
     if (d > params.move_distance) ++o.n_moved;

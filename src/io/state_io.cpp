@@ -82,7 +82,14 @@ void store_system(const System& sys, StateData& out) {
   out.put("/particles/omega", interleave(p.wx, p.wy, p.wz), 3);
   out.put("/particles/force", interleave(p.fx, p.fy, p.fz), 3);
   out.put("/particles/torque", interleave(p.tx, p.ty, p.tz), 3);
-  out.put("/particles/reference", interleave(p.x0, p.y0, p.z0), 3);
+  {
+    std::vector<double> ref(3 * p.size());  // (exact: multiples of the quantum)
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const Vec3 r = p.reference(i);
+      ref[3 * i] = r.x, ref[3 * i + 1] = r.y, ref[3 * i + 2] = r.z;
+    }
+    out.put("/particles/reference", std::move(ref), 3);
+  }
   out.put("/particles/radius", p.radius);
   out.put("/particles/mass", p.mass);
   std::vector<double> im(p.size()), ii(p.size());
@@ -116,7 +123,14 @@ void restore_system(const StateData& in, System& sys) {
   split(in.get<double>("/particles/omega", 3), p.wx, p.wy, p.wz);
   split(in.get<double>("/particles/force", 3), p.fx, p.fy, p.fz);
   split(in.get<double>("/particles/torque", 3), p.tx, p.ty, p.tz);
-  split(in.get<double>("/particles/reference", 3), p.x0, p.y0, p.z0);
+  {
+    // Rounded to the quantum (exact for what store_system wrote).
+    const auto& ref = in.get<double>("/particles/reference", 3);
+    const std::size_t m = ref.size() / 3;
+    p.x0.resize(m), p.y0.resize(m), p.z0.resize(m);
+    for (std::size_t i = 0; i < m; ++i)
+      p.set_reference(i, {ref[3 * i], ref[3 * i + 1], ref[3 * i + 2]});
+  }
   p.radius = in.get<double>("/particles/radius");
   p.mass = in.get<double>("/particles/mass");
   p.inv_mass = in.get<double>("/particles/inv_mass");

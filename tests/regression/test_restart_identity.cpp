@@ -107,12 +107,11 @@ void expect_bitwise_identical(const System& a, const System& b) {
       {"radius", &Particles::radius},
       {"mass", &Particles::mass},
       {"inv_mass", &Particles::inv_mass},
-      {"inv_inertia", &Particles::inv_inertia},
-      {"x0", &Particles::x0},
-      {"y0", &Particles::y0},
-      {"z0", &Particles::z0}};
+      {"inv_inertia", &Particles::inv_inertia}};
   for (const auto& [name, member] : reals) EXPECT_TRUE(same_bytes(p.*member, q.*member)) << name;
   EXPECT_TRUE(same_bytes(p.id, q.id)) << "id";
+  EXPECT_TRUE(same_bytes(p.x0, q.x0) && same_bytes(p.y0, q.y0) && same_bytes(p.z0, q.z0))
+      << "reference positions";
   const NeighborList &m = a.neighbors, &n = b.neighbors;
   EXPECT_TRUE(same_bytes(m.offset, n.offset)) << "offset";
   EXPECT_TRUE(same_bytes(m.partner, n.partner)) << "partner";

@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include "core/particles.hpp"
 #include "core/rng.hpp"
 
@@ -34,6 +38,39 @@ TEST(Particles, ids_beyond_32_bits_are_refused) {
   EXPECT_THROW(p.add({1, 0, 0}, 0.5, 1.0, Particles::max_id + 1), std::out_of_range);
   EXPECT_THROW(p.add({1, 0, 0}, 0.5, 1.0, std::int64_t{1} << 40), std::out_of_range);
   EXPECT_EQ(p.size(), 1u);
+}
+
+// Reference positions are 32-bit fixed point (quantum q = 2^-20 D): exactly 0 displacement
+// right after a reset at any position, within q per coordinate of the true displacement after,
+// references within q/2 of the positions they were taken at; beyond +-2^31 q they saturate.
+TEST(Particles, reference_positions_in_fixed_point) {
+  constexpr double q = Particles::reference_quantum;
+  Particles p;
+  Rng rng(17);
+  for (int k = 0; k < 2000; ++k)
+    p.add({rng.uniform(-300, 300), rng.uniform(-300, 300), rng.uniform(0, 50)}, 0.5, 1.0);
+  p.set_reference_positions();
+  std::vector<Vec3> moved(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    EXPECT_EQ(norm(p.displacement(i)), 0.0) << i;
+    const Vec3 r = p.reference(i), d = r - p.pos(i);
+    EXPECT_LE(std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}), 0.5 * q) << i;
+    moved[i] = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
+    p.set_pos(i, p.pos(i) + moved[i]);
+  }
+  double worst = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const Vec3 e = p.displacement(i) - moved[i];
+    worst = std::max({worst, std::abs(e.x), std::abs(e.y), std::abs(e.z)});
+  }
+  EXPECT_LE(worst, q * (1.0 + 1e-6));  // two roundings of q/2 (and the move's own rounding)
+  EXPECT_GT(worst, 0.1 * q);           // (a quantum, not double precision)
+  // Saturation far outside any box, and NaN, give the extreme reference, no undefined behaviour.
+  constexpr std::int32_t top = std::numeric_limits<std::int32_t>::max();
+  EXPECT_EQ(Particles::to_reference_units(1e6), top);
+  EXPECT_EQ(Particles::to_reference_units(-1e6), -top);
+  EXPECT_EQ(Particles::to_reference_units(std::nan("")), -top);
+  EXPECT_EQ(Particles::to_reference_units(2047.0), std::int32_t{2047} << 20);
 }
 
 TEST(Rng, same_seed_same_stream_and_state_restores) {

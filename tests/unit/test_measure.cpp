@@ -202,15 +202,17 @@ TEST(Observables, velocity_classes_at_their_boundaries) {
 TEST(Observables, displacement_and_moved_grains) {
   Particles p;
   for (int k = 0; k < 4; ++k) p.add({1.0 * k, 0, 0}, 0.5, 1.0);
-  p.x[0] += 0.1;  // exactly δ_move (from x0 = 0, no rounding): not moved, > is required
-  p.y[2] += 0.3, p.z[2] += 0.4;  // 0.5
+  // Displacements are measured in the references' fixed point (Particles::reference_quantum,
+  // tested in test_core.cpp); these positions and moves are multiples of it, hence exact.
+  p.x[0] += 0.125;                 // exactly δ_move: not moved, > is required
+  p.y[2] += 0.375, p.z[2] += 0.5;  // 0.625
   p.x[3] -= 2.0;
   ObservableParams prm;
-  prm.move_distance = 0.1;
+  prm.move_distance = 0.125;
   const Observables o = compute_observables(p, {}, prm);
   EXPECT_EQ(o.n_moved, 2u);
-  EXPECT_NEAR(o.sum_displacement, 0.1 + 0.5 + 2.0, 1e-12);
-  EXPECT_NEAR(o.max_displacement, 2.0, 1e-12);
+  EXPECT_EQ(o.sum_displacement, 0.125 + 0.625 + 2.0);
+  EXPECT_EQ(o.max_displacement, 2.0);
   p.set_reference_positions();
   const Observables again = compute_observables(p, {}, prm);
   EXPECT_EQ(again.n_moved, 0u);
