@@ -109,6 +109,24 @@ __attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const
 }  // namespace detail
 using detail::V8;
 
+/// The row index of entries [e0, offset[i1]) of rows [base, i1) (each row whole, its first entry
+/// at or after e0): row_of[e - e0] = row - base. Row r writes its index over 16 places from its
+/// first entry on with one vector store, and the next row overwrites the excess; a row longer
+/// than 16 entries is filled in full. row_of needs 16 places of slack.
+__attribute__((target("arch=x86-64-v4"))) inline void row_index(const std::uint32_t* offset,
+                                                                std::uint32_t base,
+                                                                std::uint32_t i1, std::uint32_t e0,
+                                                                std::uint32_t* row_of) {
+  for (std::uint32_t r = base; r < i1; ++r) {
+    const std::uint32_t first = (offset[r] > e0 ? offset[r] : e0) - e0;
+    const std::uint32_t rel = r - base;
+    _mm512_storeu_si512(row_of + first, _mm512_set1_epi32(static_cast<int>(rel)));
+    const std::uint32_t last = offset[r + 1] - e0;
+    if (last - first > 16) [[unlikely]]
+      for (std::uint32_t k = first + 16; k < last; ++k) row_of[k] = rel;
+  }
+}
+
 /// The range test of entries [0, n8) (n8 a multiple of 8): the in-range ones are appended from
 /// lane `c` on (returns the new count), the state of the out-of-reach ones is reset (flags 0,
 /// spring 0). Up to 7 places past the last appended lane are overwritten (the lane arrays have 8

@@ -66,6 +66,36 @@ struct KickParams {
   bool records_fresh = false;  // part.posr/kinr hold this state (System::step's drift wrote them)
 };
 
+/// The arrays of the second half kick.
+struct KickArrays {
+  double *vx, *vy, *vz, *wx, *wy, *wz;
+  const double *fx, *fy, *fz, *tx, *ty, *tz;
+  const double *inv_mass, *inv_inertia;  // null: computed (Particles::computes_inverses)
+  const double *mass, *radius;
+};
+inline KickArrays kick_arrays(Particles& p) {
+  const bool stored = !p.computes_inverses();
+  return {p.vx.data(),
+          p.vy.data(),
+          p.vz.data(),
+          p.wx.data(),
+          p.wy.data(),
+          p.wz.data(),
+          p.fx.data(),
+          p.fy.data(),
+          p.fz.data(),
+          p.tx.data(),
+          p.ty.data(),
+          p.tz.data(),
+          stored ? p.inv_mass.data() : nullptr,
+          stored ? p.inv_inertia.data() : nullptr,
+          p.mass.data(),
+          p.radius.data()};
+}
+/// The second half kick of particles [a, b): PairLoop::kick_one's arithmetic, element-wise, on
+/// vectors (engine/system.cpp; compiled for AVX-512, AVX2 and baseline x86-64).
+void half_kick_range(std::size_t a, std::size_t b, double h, const Vec3& g, const KickArrays& k);
+
 /// The force loop over rows [row0, row1) and their walls. `Parallel`: rows of one chunk of a
 /// ForcePartition (contributions to band particles deferred, band particles' own sums, walls and
 /// kicks left to `gather_band`).
@@ -362,13 +392,8 @@ struct PairLoop {
       if (cut) {
         std::fill_n(li.row_of, cap, 0u);
       } else {
-        for (std::uint32_t r = base; r < i; ++r) {
-          const std::uint32_t first = std::max(offset[r], e0) - e0;
-          std::uint32_t* __restrict dst = li.row_of + first;
-          for (std::uint32_t k = 0; k < row_span; ++k) dst[k] = r - base;
-          if (offset[r + 1] - offset[r] > row_span) [[unlikely]]
-            std::fill(li.row_of + first, li.row_of + (offset[r + 1] - e0), r - base);
-        }
+        static_assert(row_span == 16);  // one 64-byte store per row
+        batch_fill::row_index(offset, base, i, e0, li.row_of);
       }
       const std::uint32_t ne = e1 - e0, n8 = ne & ~7u;
       const batch_fill::Entries in{part.posr.data(), partner + e0, li.row_of, flg + e0,
@@ -474,6 +499,7 @@ struct PairLoop {
     [[maybe_unused]] const std::uint8_t* band = part.band.data();
     LaneIndex li;
     for (RowSum& a : li.acc) a = RowSum{};
+    [[maybe_unused]] const KickArrays ka = kick_arrays(p);
     FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
     std::uint32_t w = wall0, bc = band0;
     while (cur.i < row1) {
@@ -499,11 +525,11 @@ struct PairLoop {
         a = RowSum{};
       }
       walls_batched(base, cur.i, w, wall1, wb, lp);
-      for (std::uint32_t i = base; i < cur.i; ++i) {
-        if constexpr (Parallel) {
-          if (band[i]) continue;
-        }
-        kick_one(i);
+      if constexpr (Parallel) {
+        for (std::uint32_t i = base; i < cur.i; ++i)
+          if (!band[i]) kick_one(i);
+      } else if (kick.on) {
+        half_kick_range(base, cur.i, kick.h, kick.g, ka);
       }
       if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
         li.acc[0] = li.acc[cur.i - base];  // carry the cut row's partial sums

@@ -156,6 +156,56 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
   return m;
 }
 
+}  // namespace
+
+#if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH) && !defined(__AVX2__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+void detail::half_kick_range(std::size_t a, std::size_t b, double h, const Vec3& g,
+                             const KickArrays& k) {
+  double* __restrict vx = k.vx;
+  double* __restrict vy = k.vy;
+  double* __restrict vz = k.vz;
+  double* __restrict wx = k.wx;
+  double* __restrict wy = k.wy;
+  double* __restrict wz = k.wz;
+  const double* __restrict fx = k.fx;
+  const double* __restrict fy = k.fy;
+  const double* __restrict fz = k.fz;
+  const double* __restrict tx = k.tx;
+  const double* __restrict ty = k.ty;
+  const double* __restrict tz = k.tz;
+  const double* __restrict mass = k.mass;
+  const double* __restrict radius = k.radius;
+  const double gx = g.x, gy = g.y, gz = g.z;
+  if (k.inv_mass != nullptr) {
+    const double* __restrict inv_mass = k.inv_mass;
+    const double* __restrict inv_inertia = k.inv_inertia;
+    for (std::size_t i = a; i < b; ++i) {
+      const double im = inv_mass[i], ii = inv_inertia[i];
+      vx[i] += h * (fx[i] * im + gx);
+      vy[i] += h * (fy[i] * im + gy);
+      vz[i] += h * (fz[i] * im + gz);
+      wx[i] += h * tx[i] * ii;
+      wy[i] += h * ty[i] * ii;
+      wz[i] += h * tz[i] * ii;
+    }
+  } else {
+    for (std::size_t i = a; i < b; ++i) {
+      const double im = Particles::sphere_inv_mass(mass[i]);
+      const double ii = Particles::sphere_inv_inertia(mass[i], radius[i]);
+      vx[i] += h * (fx[i] * im + gx);
+      vy[i] += h * (fy[i] * im + gy);
+      vz[i] += h * (fz[i] * im + gz);
+      wx[i] += h * tx[i] * ii;
+      wy[i] += h * ty[i] * ii;
+      wz[i] += h * tz[i] * ii;
+    }
+  }
+}
+
+namespace {
+
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
                   const float* bx, const float* by, const float* bz, PosR* posr, KinR* kinr) {
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
