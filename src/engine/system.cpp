@@ -147,11 +147,24 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
     batch_fill::write_records({x, y, z, vx, vy, vz, wx, wy, wz, mass, radius}, a, b, posr, kinr);
   double m = 0.0;
   if (bx != nullptr) {
-    for (std::size_t i = a; i < b; ++i) {
+    // The largest of the d2, in 8 independent running maxima (which the compiler vectorizes; a
+    // maximum does not depend on the order it is taken in), then one.
+    const auto d2_of = [&](std::size_t i) {
       const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
-      const double d2 = dx * dx + dy * dy + dz * dz;
-      m = (m < d2) ? d2 : m;  // std::max(m, d2)
+      return dx * dx + dy * dy + dz * dz;
+    };
+    double m8[8] = {};
+    std::size_t i = a;
+    for (; i + 8 <= b; i += 8)
+      for (std::size_t q = 0; q < 8; ++q) {
+        const double d2 = d2_of(i + q);
+        m8[q] = (m8[q] < d2) ? d2 : m8[q];  // std::max(m8[q], d2)
+      }
+    for (; i < b; ++i) {
+      const double d2 = d2_of(i);
+      m = (m < d2) ? d2 : m;
     }
+    for (const double v : m8) m = (m < v) ? v : m;
   }
   return m;
 }
