@@ -66,6 +66,39 @@ struct KickParams {
   bool records_fresh = false;  // part.posr/kinr hold this state (System::step's drift wrote them)
 };
 
+/// Half kick of one particle: v += h (F/m + g), w += h T/I, with im = 1/m, ii = 1/I. The one
+/// place of this arithmetic (System::step's first kick, kick_one, half_kick_range), so a
+/// particle gets the same bits whichever loop kicks it.
+[[gnu::always_inline]] inline void half_kick(double h, Vec3 g, double im, double ii, double& vx,
+                                             double& vy, double& vz, double& wx, double& wy,
+                                             double& wz, double fx, double fy, double fz, double tx,
+                                             double ty, double tz) {
+  vx += h * (fx * im + g.x);
+  vy += h * (fy * im + g.y);
+  vz += h * (fz * im + g.z);
+  wx += h * tx * ii;
+  wy += h * ty * ii;
+  wz += h * tz * ii;
+}
+
+/// body(i, 1/m_i, 1/I_i) for i in [a, b): the stored inverses, or, where inv_mass is null
+/// (Particles::computes_inverses), the ones computed as Particles::add stores them; one loop
+/// each, so that both vectorize in the target clones that inline this.
+template <class Body>
+[[gnu::always_inline]] inline void for_each_inverse(std::size_t a, std::size_t b,
+                                                    const double* __restrict inv_mass,
+                                                    const double* __restrict inv_inertia,
+                                                    const double* __restrict mass,
+                                                    const double* __restrict radius, Body&& body) {
+  if (inv_mass != nullptr) {
+    for (std::size_t i = a; i < b; ++i) body(i, inv_mass[i], inv_inertia[i]);
+  } else {
+    for (std::size_t i = a; i < b; ++i)
+      body(i, Particles::sphere_inv_mass(mass[i]),
+           Particles::sphere_inv_inertia(mass[i], radius[i]));
+  }
+}
+
 /// The arrays of the second half kick.
 struct KickArrays {
   double *vx, *vy, *vz, *wx, *wy, *wz;
@@ -183,16 +216,9 @@ struct PairLoop {
 
   /// The second half kick of particle i (when on).
   void kick_one(std::uint32_t i) const {
-    if (kick.on) {
-      const double h = kick.h;
-      const double im = p.inverse_mass(i), ii = p.inverse_inertia(i);
-      p.vx[i] += h * (p.fx[i] * im + kick.g.x);
-      p.vy[i] += h * (p.fy[i] * im + kick.g.y);
-      p.vz[i] += h * (p.fz[i] * im + kick.g.z);
-      p.wx[i] += h * p.tx[i] * ii;
-      p.wy[i] += h * p.ty[i] * ii;
-      p.wz[i] += h * p.tz[i] * ii;
-    }
+    if (kick.on)
+      half_kick(kick.h, kick.g, p.inverse_mass(i), p.inverse_inertia(i), p.vx[i], p.vy[i], p.vz[i],
+                p.wx[i], p.wy[i], p.wz[i], p.fx[i], p.fy[i], p.fz[i], p.tx[i], p.ty[i], p.tz[i]);
   }
 
   // flatten: the law (evaluate, tangential force, hooks) is inlined into the loop.

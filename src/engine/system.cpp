@@ -114,35 +114,16 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
                  const double* __restrict radius, const double* __restrict mass,
                  PosR* __restrict posr, KinR* __restrict kinr) {
   const double h = 0.5 * dt;
-  if (inv_mass == nullptr) {  // computed inverses (Particles::computes_inverses)
-    for (std::size_t i = a; i < b; ++i) {
-      const double im = Particles::sphere_inv_mass(mass[i]);
-      const double ii = Particles::sphere_inv_inertia(mass[i], radius[i]);
-      vx[i] += h * (fx[i] * im + g.x);
-      vy[i] += h * (fy[i] * im + g.y);
-      vz[i] += h * (fz[i] * im + g.z);
-      wx[i] += h * tx[i] * ii;
-      wy[i] += h * ty[i] * ii;
-      wz[i] += h * tz[i] * ii;
-      x[i] += dt * vx[i];
-      y[i] += dt * vy[i];
-      z[i] += dt * vz[i];
-      fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
-    }
-  }
-  for (std::size_t i = a; i < b && inv_mass != nullptr; ++i) {
-    const double im = inv_mass[i], ii = inv_inertia[i];
-    vx[i] += h * (fx[i] * im + g.x);
-    vy[i] += h * (fy[i] * im + g.y);
-    vz[i] += h * (fz[i] * im + g.z);
-    wx[i] += h * tx[i] * ii;
-    wy[i] += h * ty[i] * ii;
-    wz[i] += h * tz[i] * ii;
-    x[i] += dt * vx[i];
-    y[i] += dt * vy[i];
-    z[i] += dt * vz[i];
-    fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
-  }
+  detail::for_each_inverse(
+      a, b, inv_mass, inv_inertia, mass,
+      radius, [&](std::size_t i, double im, double ii) __attribute__((always_inline)) {
+        detail::half_kick(h, g, im, ii, vx[i], vy[i], vz[i], wx[i], wy[i], wz[i], fx[i], fy[i],
+                          fz[i], tx[i], ty[i], tz[i]);
+        x[i] += dt * vx[i];
+        y[i] += dt * vy[i];
+        z[i] += dt * vz[i];
+        fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
+      });
   if (posr != nullptr)  // the batched fill's records (engine/batch_fill.hpp)
     batch_fill::write_records({x, y, z, vx, vy, vz, wx, wy, wz, mass, radius}, a, b, posr, kinr);
   double m = 0.0;
@@ -171,62 +152,48 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
 
 }  // namespace
 
+namespace {
+
+/// detail::half_kick_range with its arrays as (restrict) parameters, which is what lets the
+/// compiler vectorize the loop. Compiled for AVX-512, AVX2 and baseline x86-64.
 #if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH) && !defined(__AVX2__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
+void half_kick_arrays(std::size_t a, std::size_t b, double h, Vec3 g, double* __restrict vx,
+                      double* __restrict vy, double* __restrict vz, double* __restrict wx,
+                      double* __restrict wy, double* __restrict wz, const double* __restrict fx,
+                      const double* __restrict fy, const double* __restrict fz,
+                      const double* __restrict tx, const double* __restrict ty,
+                      const double* __restrict tz, const double* __restrict inv_mass,
+                      const double* __restrict inv_inertia, const double* __restrict mass,
+                      const double* __restrict radius) {
+  detail::for_each_inverse(
+      a, b, inv_mass, inv_inertia, mass,
+      radius, [&](std::size_t i, double im, double ii) __attribute__((always_inline)) {
+        detail::half_kick(h, g, im, ii, vx[i], vy[i], vz[i], wx[i], wy[i], wz[i], fx[i], fy[i],
+                          fz[i], tx[i], ty[i], tz[i]);
+      });
+}
+
+}  // namespace
+
 void detail::half_kick_range(std::size_t a, std::size_t b, double h, const Vec3& g,
                              const KickArrays& k) {
-  double* __restrict vx = k.vx;
-  double* __restrict vy = k.vy;
-  double* __restrict vz = k.vz;
-  double* __restrict wx = k.wx;
-  double* __restrict wy = k.wy;
-  double* __restrict wz = k.wz;
-  const double* __restrict fx = k.fx;
-  const double* __restrict fy = k.fy;
-  const double* __restrict fz = k.fz;
-  const double* __restrict tx = k.tx;
-  const double* __restrict ty = k.ty;
-  const double* __restrict tz = k.tz;
-  const double* __restrict mass = k.mass;
-  const double* __restrict radius = k.radius;
-  const double gx = g.x, gy = g.y, gz = g.z;
-  if (k.inv_mass != nullptr) {
-    const double* __restrict inv_mass = k.inv_mass;
-    const double* __restrict inv_inertia = k.inv_inertia;
-    for (std::size_t i = a; i < b; ++i) {
-      const double im = inv_mass[i], ii = inv_inertia[i];
-      vx[i] += h * (fx[i] * im + gx);
-      vy[i] += h * (fy[i] * im + gy);
-      vz[i] += h * (fz[i] * im + gz);
-      wx[i] += h * tx[i] * ii;
-      wy[i] += h * ty[i] * ii;
-      wz[i] += h * tz[i] * ii;
-    }
-  } else {
-    for (std::size_t i = a; i < b; ++i) {
-      const double im = Particles::sphere_inv_mass(mass[i]);
-      const double ii = Particles::sphere_inv_inertia(mass[i], radius[i]);
-      vx[i] += h * (fx[i] * im + gx);
-      vy[i] += h * (fy[i] * im + gy);
-      vz[i] += h * (fz[i] * im + gz);
-      wx[i] += h * tx[i] * ii;
-      wy[i] += h * ty[i] * ii;
-      wz[i] += h * tz[i] * ii;
-    }
-  }
+  half_kick_arrays(a, b, h, g, k.vx, k.vy, k.vz, k.wx, k.wy, k.wz, k.fx, k.fy, k.fz, k.tx, k.ty,
+                   k.tz, k.inv_mass, k.inv_inertia, k.mass, k.radius);
 }
 
 namespace {
 
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
                   const float* bx, const float* by, const float* bz, PosR* posr, KinR* kinr) {
+  const bool stored = !p.computes_inverses();
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
                           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
                           p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
-                          p.computes_inverses() ? nullptr : p.inv_mass.data(),
-                          p.computes_inverses() ? nullptr : p.inv_inertia.data(), bx, by, bz,
-                          p.radius.data(), p.mass.data(), posr, kinr);
+                          stored ? p.inv_mass.data() : nullptr,
+                          stored ? p.inv_inertia.data() : nullptr, bx, by, bz, p.radius.data(),
+                          p.mass.data(), posr, kinr);
 }
 
 }  // namespace
