@@ -1,7 +1,6 @@
 // End to end: interrupted runs resume to the result of an uninterrupted one, byte for byte
 // (SPEC §6, §8). Real signals are sent to a running `tiltdem run` of tests/data/e2e.toml:
-//  - SIGINT in the middle of the tilt (once the periodic checkpoint has written timeseries.csv,
-//    i.e. after a second of tilting), exit 130;
+//  - SIGINT in the middle of the tilt (once the snapshot at 24 deg is written), exit 130;
 //  - SIGINT while settling (once the settle progress line is printed), exit 130;
 //  - SIGTERM twice (the tilt, then the resumed run), exit 143, resumed from DIR/config.toml;
 //  - at an exact step in the middle of the first avalanche, through the program's test hook
@@ -103,10 +102,13 @@ ProcessResult interrupt(const ScratchDir& scratch, std::vector<std::string> args
   return child.wait();
 }
 
-/// Interrupted in the tilt: timeseries.csv appears with the first periodic checkpoint (1 s of
-/// wall clock into the tilt; e2e.toml sets output.checkpoint_interval = 1).
+/// Interrupted in the tilt: the second snapshot is written at alpha = 24 deg (e2e.toml sets
+/// output.snapshot_angle_interval = 4 from the start angle 20), 10 of the tilt's 14 degrees before
+/// its end, or earlier at an event. A mark in simulated angle, not in wall clock: the periodic
+/// checkpoint (1 s of wall clock after the start) came within 0.5 deg of the end on a fast CI
+/// machine.
 auto tilt_under_way(const fs::path& out) {
-  return [out](Child&) { return fs::exists(out / "timeseries.csv"); };
+  return [out](Child&) { return fs::exists(out / "snapshots" / "snap_00001.vtp"); };
 }
 
 }  // namespace
@@ -184,13 +186,16 @@ TEST(Resume, sigterm_twice_then_resume_from_config_toml_gives_the_uninterrupted_
   const Checkpoint c1 = read_checkpoint(out);
   EXPECT_EQ(c1.phase, 2);
 
-  // Resumed from the run's own resolved configuration and interrupted again, once its tilt
-  // progress line shows it is stepping.
-  // The resumed run is too short to catch with a real signal on an idle machine: the test hook
-  // delivers the second SIGTERM at a step well inside the remaining tilt.
+  // Resumed from the run's own resolved configuration and interrupted again. The resumed run is
+  // too short to catch with a real signal on an idle machine: the test hook delivers the second
+  // SIGTERM halfway through the remaining tilt (on a fast machine the first signal can arrive
+  // within a few thousand steps of the end, so no fixed offset is safe).
+  const std::int64_t last_step = read_checkpoint(ref).step;
+  ASSERT_GE(last_step - c1.step, 2) << "the first SIGTERM left no tilt to interrupt";
+  const std::int64_t second_at = c1.step + (last_step - c1.step) / 2;
   const ProcessResult second =
       run_tiltdem({"run", resolved, "-o", out.string(), "--resume"}, {},
-                  {"TILTDEM_TEST_INTERRUPT_AT_STEP=" + std::to_string(c1.step + 3000),
+                  {"TILTDEM_TEST_INTERRUPT_AT_STEP=" + std::to_string(second_at),
                    "TILTDEM_TEST_INTERRUPT_SIGNAL=" + std::to_string(SIGTERM)});
   ASSERT_EQ(second.exit_code, 143) << second.describe();
   const Checkpoint c2 = read_checkpoint(out);
