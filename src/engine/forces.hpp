@@ -489,15 +489,33 @@ struct PairLoop {
                     double* __restrict ty, double* __restrict tz, Vec3* __restrict hist,
                     std::uint8_t* __restrict flg,
                     [[maybe_unused]] DeferredContribution* __restrict slots, bool freeze) {
+    if (n == 0) return;
+    // The own-row sums run in registers: lanes come in entry order, so a row's lanes are
+    // consecutive and its sum is (((a + f_1) + f_2) + ...) exactly as with a sum in memory, but
+    // without a store-to-load round trip between two lanes of one row. Only the first lane's row
+    // can hold a partial sum (a row cut by the previous batch); every later row starts at +0,
+    // which a bit mask gives without a branch (a branch on the row change mispredicts: rows have
+    // 2-3 lanes). Every lane stores its row's running sum. Pairs of doubles: SSE2 registers.
+    using v2d = double __attribute__((vector_size(16)));
+    using v2u = std::uint64_t __attribute__((vector_size(16)));
+    std::uint32_t cur = li.r[0];
+    v2d s01 = {acc[cur].f[0], acc[cur].f[1]}, s2t = {acc[cur].f[2], acc[cur].t[0]};
+    v2d s45 = {acc[cur].t[1], acc[cur].t[2]};
     for (std::size_t c = 0; c < n; ++c) {
-      const std::uint32_t e = li.e[c], j = li.j[c];
-      RowSum& a = acc[li.r[c]];
+      const std::uint32_t e = li.e[c], j = li.j[c], r = li.r[c];
+      const std::uint64_t m = std::uint64_t{0} - static_cast<std::uint64_t>(r == cur);
+      const v2u keep = {m, m};
+      cur = r;
       const auto fl = static_cast<std::uint8_t>(b.flags[c]);
       if (!(freeze && (fl & pair_flag::touching))) hist[e] = Vec3{b.xix[c], b.xiy[c], b.xiz[c]};
       flg[e] = fl;
       const double f0 = b.fx[c], f1 = b.fy[c], f2 = b.fz[c];
-      a.f[0] += f0, a.f[1] += f1, a.f[2] += f2;
-      a.t[0] += b.tix[c], a.t[1] += b.tiy[c], a.t[2] += b.tiz[c];
+      s01 = reinterpret_cast<v2d>(reinterpret_cast<v2u>(s01) & keep) + v2d{f0, f1};
+      s2t = reinterpret_cast<v2d>(reinterpret_cast<v2u>(s2t) & keep) + v2d{f2, b.tix[c]};
+      s45 = reinterpret_cast<v2d>(reinterpret_cast<v2u>(s45) & keep) + v2d{b.tiy[c], b.tiz[c]};
+      RowSum& a = acc[r];
+      a.f[0] = s01[0], a.f[1] = s01[1], a.f[2] = s2t[0];
+      a.t[0] = s2t[1], a.t[1] = s45[0], a.t[2] = s45[1];
       if constexpr (Parallel) {
         if (li.slot[c] != no_slot) {
           DeferredContribution& s = slots[li.slot[c]];
