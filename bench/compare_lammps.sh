@@ -2,15 +2,19 @@
 # Time-stepping throughput of tiltdem and of LAMMPS on the same settled packing, same law, same
 # dt, skin and walls (SPEC §7). See docs/lammps.md.
 #
-#   bench/compare_lammps.sh [--n 16000] [--steps 2000] [--threads 1] [--dir DIR]
+#   bench/compare_lammps.sh [--n 16000] [--steps 2000] [--threads 1] [--repeat 3] [--dir DIR]
 #                           [--model dry|capillary] [--packing-cache FILE]
 #                           [--tiltdem build/tiltdem] [--lmp lmp] [--lammps-only]
 #
 # tiltdem writes the packing it benchmarks (DIR/packing.data) and the LAMMPS lines of its contact
 # law (DIR/in.contact); this script adds DIR/in.bench and runs LAMMPS on it. --threads T runs
 # tiltdem with T threads and LAMMPS with T MPI ranks (this Debian LAMMPS has no OPENMP package).
+# --repeat K alternates the codes K times (tiltdem, LAMMPS, tiltdem, ...): every round is
+# printed, then the best rate of each code and the median of the K per-round ratios, which is
+# the headline ratio (single timings on a shared machine vary by +-25 % from minute to minute).
 # --model is the tiltdem side's contact model (LAMMPS always runs the dry law: it has no
-# capillary law). --packing-cache FILE is passed to tiltdem bench (reuses a settled packing).
+# capillary law). --packing-cache FILE is passed to tiltdem bench (reuses a settled packing;
+# default DIR/bench-packing.h5, so that later rounds reuse the first round's packing).
 # --lammps-only reuses DIR/packing.data and DIR/in.contact (and DIR/tiltdem.log if present)
 # without running tiltdem. Builds nothing.
 set -euo pipefail
@@ -18,6 +22,7 @@ set -euo pipefail
 n=16000
 steps=2000
 threads=1
+repeat=3
 dir=""
 tiltdem=build/tiltdem
 lmp=${LMP:-lmp}
@@ -30,7 +35,7 @@ die() {
   exit 1
 }
 usage() {
-  sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'
   exit "${1:-0}"
 }
 need_value() {
@@ -42,6 +47,7 @@ while [ $# -gt 0 ]; do
     --n) need_value "$@"; n=$2; shift 2 ;;
     --steps) need_value "$@"; steps=$2; shift 2 ;;
     --threads) need_value "$@"; threads=$2; shift 2 ;;
+    --repeat) need_value "$@"; repeat=$2; shift 2 ;;
     --dir) need_value "$@"; dir=$2; shift 2 ;;
     --tiltdem) need_value "$@"; tiltdem=$2; shift 2 ;;
     --lmp) need_value "$@"; lmp=$2; shift 2 ;;
@@ -53,7 +59,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$model" in dry | capillary) ;; *) die "--model must be dry or capillary, got '$model'" ;; esac
-for v in n steps threads; do
+for v in n steps threads repeat; do
   [[ ${!v} =~ ^[1-9][0-9]*$ ]] || die "--$v must be a positive integer, got '${!v}'"
 done
 
@@ -92,22 +98,17 @@ if awk -v l="$load" 'BEGIN { exit !(l > 0.5) }'; then
 fi
 
 # ---- tiltdem ---------------------------------------------------------------------------------
-tiltdem_rate=""
 if [ "$lammps_only" -eq 0 ]; then
   [ -x "$tiltdem" ] ||
     die "'$tiltdem' not found or not executable: build it first" \
       "(cmake -S . -B build -G Ninja && ninja -C build tiltdem)"
-  extra=()
-  [ -z "$cache" ] || extra+=(--packing-cache "$cache")
-  echo "compare_lammps: running tiltdem bench --n $n --steps $steps --threads $threads" \
-    "--model $model ${extra[*]}" >&2
-  if ! "$tiltdem" bench --n "$n" --steps "$steps" --threads "$threads" --model "$model" \
-    "${extra[@]}" --export-lammps "$dir" >"$dir/tiltdem.log" 2>&1; then
-    cat "$dir/tiltdem.log" >&2
-    die "tiltdem bench failed (log: $dir/tiltdem.log)"
-  fi
+  [ -n "$cache" ] || cache="$dir/bench-packing.h5"
 fi
-if [ -f "$dir/tiltdem.log" ]; then
+tiltdem_n=""
+tiltdem_rate=""
+# The rate of the tiltdem run logged in DIR/tiltdem.log.
+read_tiltdem_log() {
+  local line
   line=$(grep -E '^tiltdem: [0-9]+ particles, [0-9]+ steps, [0-9.eE+-]+ particle-steps/s' \
     "$dir/tiltdem.log" | tail -n 1 || true)
   if [ -z "$line" ]; then
@@ -116,14 +117,30 @@ if [ -f "$dir/tiltdem.log" ]; then
   fi
   tiltdem_n=$(sed -E 's/^tiltdem: ([0-9]+) particles.*/\1/' <<<"$line")
   tiltdem_rate=$(sed -E 's/.* ([0-9.eE+-]+) particle-steps\/s.*/\1/' <<<"$line")
-fi
-for f in packing.data in.contact; do
-  [ -s "$dir/$f" ] || die "$dir/$f is missing or empty (tiltdem bench --export-lammps writes it)"
-done
+}
+# One tiltdem bench; the first round also exports the packing and the law for LAMMPS.
+run_tiltdem() {
+  local round=$1
+  local extra=(--packing-cache "$cache")
+  [ "$round" -gt 1 ] || extra+=(--export-lammps "$dir")
+  echo "compare_lammps: round $round: tiltdem bench --n $n --steps $steps --threads $threads" \
+    "--model $model --packing-cache $cache" >&2
+  if ! "$tiltdem" bench --n "$n" --steps "$steps" --threads "$threads" --model "$model" \
+    "${extra[@]}" >"$dir/tiltdem.log" 2>&1; then
+    cat "$dir/tiltdem.log" >&2
+    die "tiltdem bench failed (log: $dir/tiltdem.log)"
+  fi
+  read_tiltdem_log
+}
 
 # ---- LAMMPS ----------------------------------------------------------------------------------
-# The preamble must match lammps_preamble_lines() in src/io/lammps_export.cpp.
-cat >"$dir/in.bench" <<EOF
+write_lammps_input() {
+  local f
+  for f in packing.data in.contact; do
+    [ -s "$dir/$f" ] || die "$dir/$f is missing or empty (tiltdem bench --export-lammps writes it)"
+  done
+  # The preamble must match lammps_preamble_lines() in src/io/lammps_export.cpp.
+  cat >"$dir/in.bench" <<EOF
 # written by bench/compare_lammps.sh: $steps steps on the packing exported by tiltdem
 units si
 atom_style sphere
@@ -134,25 +151,44 @@ thermo_style custom step atoms ke
 thermo 0
 run $steps
 EOF
-
-echo "compare_lammps: running LAMMPS ($lmp_path, $ranks rank(s)) in $dir" >&2
-if ! (cd "$dir" && OMP_NUM_THREADS=1 "${launcher[@]}" "$lmp_path" -in in.bench -log log.lammps \
-  -screen none -nocite >lammps.out 2>&1); then
-  tail -n 20 "$dir/log.lammps" "$dir/lammps.out" >&2 2>/dev/null || true
-  die "LAMMPS failed (log: $dir/log.lammps)"
-fi
-loop=$(grep -E '^Loop time of [0-9.eE+-]+ on [0-9]+ procs for [0-9]+ steps with [0-9]+ atoms' \
-  "$dir/log.lammps" | tail -n 1 || true)
-[ -n "$loop" ] || die "no 'Loop time of ...' line in $dir/log.lammps"
-read -r lmp_time lmp_procs lmp_steps lmp_atoms < <(
-  sed -E 's/^Loop time of ([^ ]+) on ([0-9]+) procs for ([0-9]+) steps with ([0-9]+) atoms.*/'\
+}
+# One LAMMPS run: sets lmp_rate, lmp_procs and lmp_atoms.
+run_lammps() {
+  local round=$1 loop lmp_time lmp_steps
+  echo "compare_lammps: round $round: LAMMPS ($lmp_path, $ranks rank(s)) in $dir" >&2
+  if ! (cd "$dir" && OMP_NUM_THREADS=1 "${launcher[@]}" "$lmp_path" -in in.bench -log log.lammps \
+    -screen none -nocite >lammps.out 2>&1); then
+    tail -n 20 "$dir/log.lammps" "$dir/lammps.out" >&2 2>/dev/null || true
+    die "LAMMPS failed (log: $dir/log.lammps)"
+  fi
+  loop=$(grep -E '^Loop time of [0-9.eE+-]+ on [0-9]+ procs for [0-9]+ steps with [0-9]+ atoms' \
+    "$dir/log.lammps" | tail -n 1 || true)
+  [ -n "$loop" ] || die "no 'Loop time of ...' line in $dir/log.lammps"
+  read -r lmp_time lmp_procs lmp_steps lmp_atoms < <(
+    sed -E 's/^Loop time of ([^ ]+) on ([0-9]+) procs for ([0-9]+) steps with ([0-9]+) atoms.*/'\
 '\1 \2 \3 \4/' <<<"$loop")
-[ "$lmp_steps" -eq "$steps" ] || die "LAMMPS ran $lmp_steps steps, expected $steps"
-if [ -n "$tiltdem_rate" ] && [ "$lmp_atoms" -ne "$tiltdem_n" ]; then
-  die "LAMMPS ended with $lmp_atoms atoms, tiltdem benchmarked $tiltdem_n"
-fi
-lmp_rate=$(awk -v n="$lmp_atoms" -v s="$lmp_steps" -v t="$lmp_time" \
-  'BEGIN { printf "%.6g", n * s / t }')
+  [ "$lmp_steps" -eq "$steps" ] || die "LAMMPS ran $lmp_steps steps, expected $steps"
+  if [ -n "$tiltdem_n" ] && [ "$lmp_atoms" -ne "$tiltdem_n" ]; then
+    die "LAMMPS ended with $lmp_atoms atoms, tiltdem benchmarked $tiltdem_n"
+  fi
+  lmp_rate=$(awk -v n="$lmp_atoms" -v s="$lmp_steps" -v t="$lmp_time" \
+    'BEGIN { printf "%.6g", n * s / t }')
+}
+
+# ---- rounds ----------------------------------------------------------------------------------
+tiltdem_rates=()
+lmp_rates=()
+for ((round = 1; round <= repeat; round++)); do
+  if [ "$lammps_only" -eq 0 ]; then
+    run_tiltdem "$round"
+  elif [ "$round" -eq 1 ] && [ -f "$dir/tiltdem.log" ]; then
+    read_tiltdem_log # --lammps-only: the rate of the earlier tiltdem run, if any
+  fi
+  [ "$round" -gt 1 ] || write_lammps_input
+  run_lammps "$round"
+  tiltdem_rates+=("$tiltdem_rate")
+  lmp_rates+=("$lmp_rate")
+done
 
 # ---- table -----------------------------------------------------------------------------------
 version=$(head -n 1 "$dir/log.lammps")
@@ -160,13 +196,31 @@ dt=$(awk '$1 == "timestep" { print $2 }' "$dir/in.contact")
 skin=$(awk '$1 == "neighbor" { print $2 }' "$dir/in.contact")
 echo
 echo "$lmp_atoms spheres, $steps steps, dt = $dt s, skin = $skin m; $version; load before: $load"
-printf '%-10s %-14s %18s\n' code "threads/ranks" "particle-steps/s"
+[ "$model" = dry ] || [ -z "$tiltdem_rate" ] || echo "(tiltdem ran the $model model; LAMMPS the dry law)"
+printf '%-6s %-10s %-14s %18s\n' round code "threads/ranks" "particle-steps/s"
+for ((k = 0; k < repeat; k++)); do
+  if [ -n "$tiltdem_rate" ]; then
+    printf '%-6s %-10s %-14s %18s\n' "$((k + 1))" tiltdem "$threads" "${tiltdem_rates[k]}"
+  fi
+  printf '%-6s %-10s %-14s %18s\n' "$((k + 1))" LAMMPS "$lmp_procs" "${lmp_rates[k]}"
+done
 if [ -n "$tiltdem_rate" ]; then
-  printf '%-10s %-14s %18s\n' "tiltdem" "$threads" "$tiltdem_rate"
-  [ "$model" = dry ] || echo "(tiltdem ran the $model model; LAMMPS the dry law)"
-fi
-printf '%-10s %-14s %18s\n' LAMMPS "$lmp_procs" "$lmp_rate"
-if [ -n "$tiltdem_rate" ]; then
-  awk -v a="$tiltdem_rate" -v b="$lmp_rate" 'BEGIN { printf "ratio tiltdem/LAMMPS: %.2f\n", a / b }'
+  awk -v t="${tiltdem_rates[*]}" -v l="${lmp_rates[*]}" 'BEGIN {
+    k = split(t, a, " "); split(l, b, " ")
+    ta = 0; lb = 0
+    for (q = 1; q <= k; q++) {
+      r[q] = a[q] / b[q]
+      if (a[q] > ta) ta = a[q]
+      if (b[q] > lb) lb = b[q]
+    }
+    for (q = 2; q <= k; q++)  # insertion sort of the ratios
+      for (p = q; p > 1 && r[p - 1] > r[p]; p--) { x = r[p]; r[p] = r[p - 1]; r[p - 1] = x }
+    med = (k % 2) ? r[(k + 1) / 2] : (r[k / 2] + r[k / 2 + 1]) / 2
+    s = ""
+    for (q = 1; q <= k; q++) s = s sprintf(" %.2f", r[q])
+    printf "best tiltdem %.4g, best LAMMPS %.4g: %.2f\n", ta, lb, ta / lb
+    printf "ratios per round, sorted:%s\n", s
+    printf "ratio tiltdem/LAMMPS: %.2f (median of %d rounds)\n", med, k
+  }'
 fi
 echo "files: $dir"
