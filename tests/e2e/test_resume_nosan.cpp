@@ -190,8 +190,10 @@ TEST(Resume, sigterm_twice_then_resume_from_config_toml_gives_the_uninterrupted_
   // too short to catch with a real signal on an idle machine: the test hook delivers the second
   // SIGTERM halfway through the remaining tilt (on a fast machine the first signal can arrive
   // within a few thousand steps of the end, so no fixed offset is safe).
+  // (The program checks for interrupts every 256 steps: the remaining tilt must hold two such
+  // checks for one to lie between the midpoint and the end.)
   const std::int64_t last_step = read_checkpoint(ref).step;
-  ASSERT_GE(last_step - c1.step, 2) << "the first SIGTERM left no tilt to interrupt";
+  ASSERT_GE(last_step - c1.step, 2 * 256) << "the first SIGTERM left too little tilt to interrupt";
   const std::int64_t second_at = c1.step + (last_step - c1.step) / 2;
   const ProcessResult second =
       run_tiltdem({"run", resolved, "-o", out.string(), "--resume"}, {},
