@@ -14,7 +14,7 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   const auto most = static_cast<std::size_t>(threads < 1 ? 1 : threads);
   chunks = static_cast<int>(std::clamp<std::size_t>(n / 16, 1, most));
   if (nl.offset.size() != n + 1) chunks = 1;  // no list for these particles
-  band.clear(), band_list.clear(), slot_begin.clear(), defer_slot.clear();
+  band.clear(), band_list.clear(), slot_begin.clear(), defer_slot.clear(), defer_entry.clear();
   slots.clear(), own.clear();
   if (chunks <= 1) {
     chunks = 1;
@@ -50,6 +50,12 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   for (std::size_t c = 0; c <= C; ++c)
     band_begin[c] = static_cast<std::uint32_t>(
         std::lower_bound(band_list.begin(), band_list.end(), row_begin[c]) - band_list.begin());
+  kick_begin.assign(C + 1, static_cast<std::uint32_t>(n));
+  for (std::size_t c = 0; c < C; ++c) {
+    kick_begin[c] = row_begin[c];
+    if (band_begin[c + 1] > band_begin[c])
+      kick_begin[c] = std::min((band_list[band_begin[c + 1] - 1] + 16) & ~7u, row_begin[c + 1]);
+  }
   // Slots: every entry whose partner is a band particle, grouped by partner in row order.
   auto band_index = [&](std::uint32_t k) {
     return static_cast<std::size_t>(std::lower_bound(band_list.begin(), band_list.end(), k) -
@@ -66,7 +72,10 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
     while (c < C && row_begin[c] == r)
       defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
     for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
-      if (band[partner[e]]) defer_slot.push_back(fill[band_index(partner[e])]++);
+      if (band[partner[e]]) {
+        defer_slot.push_back(fill[band_index(partner[e])]++);
+        defer_entry.push_back(e);
+      }
   }
   while (c <= C) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
   slots.resize(slot_begin.back());

@@ -34,8 +34,15 @@ struct ForcePartition {
   std::vector<std::uint32_t> defer_begin;  // chunks + 1, into defer_slot
   std::vector<std::uint8_t> band;          // per particle: 1 for a band particle
   std::vector<std::uint32_t> band_list;    // band particles, ascending
+  // chunks + 1: chunk c kicks rows [kick_begin[c], row_begin[c + 1]) in phase A (with its rows)
+  // and the non-band rows [row_begin[c], kick_begin[c]) in phase B (gather_band). That prefix
+  // ends 8-16 places past the chunk's last band particle: earlier chunks read the velocities of
+  // band particles during phase A, and a kick of a neighbour in the same cache line would move
+  // the line between the cores while they do.
+  std::vector<std::uint32_t> kick_begin;
   std::vector<std::uint32_t> slot_begin;   // band_list.size() + 1: slots of each band particle
   std::vector<std::uint32_t> defer_slot;   // per deferred entry, in entry order: its slot
+  std::vector<std::uint32_t> defer_entry;  // per deferred entry, in entry order: the entry
   std::vector<DeferredContribution> slots;
   std::vector<RowSum> own;  // per band particle
   // The batched fill's records (engine/batch_fill.hpp), per particle, of this step; used when
@@ -47,10 +54,10 @@ struct ForcePartition {
   /// step, which pays while the particle arrays stay in cache (N = 16 000, one thread: +16 %) and
   /// costs beyond (N = 64 000: -10 % with one thread, -25 % with two; docs/performance.md).
   static constexpr std::size_t records_max_particles = 32768;
-  /// The force loop of n particles on `threads` threads uses the records: AVX-512, n <=
-  /// records_max_particles, one thread (with two, N = 16 000 gained nothing from them).
-  static bool wants_records(std::size_t n, int threads) {
-    return threads == 1 && n <= records_max_particles && batch_fill::avx512();
+  /// The force loop of n particles uses the records: AVX-512, n <= records_max_particles (any
+  /// thread count; each thread's drift writes the records of its own chunk).
+  static bool wants_records(std::size_t n, int /*threads*/) {
+    return n <= records_max_particles && batch_fill::avx512();
   }
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the

@@ -206,11 +206,15 @@ struct PairLoop {
     p.tx[i] += ri * out.arm.x, p.ty[i] += ri * out.arm.y, p.tz[i] += ri * out.arm.z;
   }
 
-  /// Walls of particle i (wall cursor `w` at its first entry or beyond), then the kick.
-  void finish(std::uint32_t i, std::uint32_t& w, std::uint32_t wall_end, ChunkStats& st) const {
+  /// Walls of particle i (wall cursor `w` at its first entry or beyond).
+  void walls_of(std::uint32_t i, std::uint32_t& w, std::uint32_t wall_end, ChunkStats& st) const {
     const std::uint32_t* wp = nl.wall_particle.data();
     while (w < wall_end && wp[w] < i) ++w;
     for (; w < wall_end && wp[w] == i; ++w) wall(w, i, st);
+  }
+  /// Walls of particle i, then the kick.
+  void finish(std::uint32_t i, std::uint32_t& w, std::uint32_t wall_end, ChunkStats& st) const {
+    walls_of(i, w, wall_end, st);
     kick_one(i);
   }
 
@@ -224,7 +228,7 @@ struct PairLoop {
   // flatten: the law (evaluate, tangential force, hooks) is inlined into the loop.
   TILTDEM_FLATTEN void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
                             std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
-                            std::uint32_t defer0, ChunkStats& st) const {
+                            std::uint32_t defer0, std::uint32_t kick0, ChunkStats& st) const {
     const double range = law.range();
     const bool idle = skip_idle();
     double* __restrict fx = p.fx.data();
@@ -325,7 +329,8 @@ struct PairLoop {
       }
       fx[i] += fxi, fy[i] += fyi, fz[i] += fzi;
       tx[i] += txi, ty[i] += tyi, tz[i] += tzi;
-      finish(i, w, wall1, st);
+      walls_of(i, w, wall1, st);
+      if (i >= kick0) kick_one(i);  // (rows before kick0: gather_band)
     }
     st.touching += touching;
     st.sliding += sliding;
@@ -382,8 +387,10 @@ struct PairLoop {
     const std::uint32_t e1 = cut ? e0 + static_cast<std::uint32_t>(cap) : offset[i];
     // The range test of entry e (row base + r, whose centre and radius are given), appended at
     // lane c without a branch.
+    // `with_slots` (Parallel): the deferred slots of band partners are handled here, entry by
+    // entry (otherwise by the merge below).
     const auto test = [&](std::uint32_t e, std::uint32_t r, double xi_, double yi, double zi,
-                          double ri) {
+                          double ri, bool with_slots) {
       const std::uint32_t j = partner[e];
       const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
       const double d2 = dx * dx + dy * dy + dz * dz;
@@ -392,7 +399,7 @@ struct PairLoop {
       const bool out = out_of_reach(d2, rsum, range, f, idle);
       std::uint32_t slot = no_slot;
       if constexpr (Parallel) {
-        if (band[j]) slot = defer_slot[dc++];
+        if (with_slots && band[j]) slot = defer_slot[dc++];
       }
       // One branch, almost never taken: a contact or bridge that ends here.
       if (__builtin_expect(static_cast<int>(out) & static_cast<int>(f != 0), 0)) {
@@ -402,15 +409,15 @@ struct PairLoop {
       if constexpr (Parallel) {
         if (out & (slot != no_slot)) slots[slot].active = 0;
       }
-      li.e[c] = e, li.j[c] = j, li.r[c] = r, li.slot[c] = slot;
+      li.e[c] = e, li.j[c] = j, li.r[c] = r;
+      if constexpr (Parallel) li.slot[c] = slot;
       b.dx[c] = dx, b.dy[c] = dy, b.dz[c] = dz;
       c += !out;
     };
     std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
     bool tested = false;
 #ifdef TILTDEM_BATCH_FILL_AVX512
-    // (the records are used by the serial loop only: ForcePartition::wants_records)
-    if (!Parallel && part.records) {
+    if (part.records) {
       // 8 entries at a time (engine/batch_fill.hpp), which need the row of each entry: row r
       // writes its index over `row_span` places from its first entry on, and the next row
       // overwrites the excess (a row longer than row_span gets a loop). The last ne % 8 entries
@@ -431,7 +438,24 @@ struct PairLoop {
       c_simd = c;
       for (std::uint32_t k = n8; k < ne; ++k) {
         const std::uint32_t r = li.row_of[k], ii = base + r;
-        test(e0 + k, r, px[ii], py[ii], pz[ii], rad[ii]);
+        test(e0 + k, r, px[ii], py[ii], pz[ii], rad[ii], false);
+      }
+      if constexpr (Parallel) {
+        // The entries of [e0, e1) with a band partner (defer_entry, in entry order) meet the
+        // in-range lanes (in entry order too): a lane gets its slot, an entry out of range marks
+        // its slot inactive. Most batches have none (they lie along the chunk boundaries).
+        std::fill_n(li.slot, c, no_slot);
+        const std::uint32_t* __restrict de = part.defer_entry.data();
+        const auto nd = static_cast<std::uint32_t>(part.defer_entry.size());
+        std::size_t lane = 0;
+        for (; dc < nd && de[dc] < e1; ++dc) {
+          while (lane < c && li.e[lane] < de[dc]) ++lane;
+          if (lane < c && li.e[lane] == de[dc]) {
+            li.slot[lane] = defer_slot[dc];
+          } else {
+            slots[defer_slot[dc]].active = 0;
+          }
+        }
       }
       tested = true;
     }
@@ -440,7 +464,7 @@ struct PairLoop {
       for (std::uint32_t ii = base; ii < (cut ? base + 1 : i); ++ii) {
         const double xi_ = px[ii], yi = py[ii], zi = pz[ii], ri = rad[ii];
         const std::uint32_t eb = std::max(offset[ii], e0), ee = std::min(offset[ii + 1], e1);
-        for (std::uint32_t e = eb; e < ee; ++e) test(e, ii - base, xi_, yi, zi, ri);
+        for (std::uint32_t e = eb; e < ee; ++e) test(e, ii - base, xi_, yi, zi, ri, true);
       }
     }
     cur = {i, e1, dc};
@@ -454,7 +478,7 @@ struct PairLoop {
     const double* __restrict mass = p.mass.data();
     std::size_t c8 = 0;  // lanes [0, c8) from the records, 8 at a time
 #ifdef TILTDEM_BATCH_FILL_AVX512
-    if (!Parallel && part.records) {
+    if (part.records) {
       c8 = c & ~std::size_t{7};
       const batch_fill::LaneData out{b.ri,  b.rj,  b.mi,  b.mj,  b.dvx,
                                      b.dvy, b.dvz, b.wsx, b.wsy, b.wsz};
@@ -536,11 +560,10 @@ struct PairLoop {
   /// batch's complete rows are finished: own sum added (or stored, band rows), walls, kick.
   void rows_batched(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
                     std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
-                    std::uint32_t defer0, ChunkStats& st, batch::PairBatch& b,
+                    std::uint32_t defer0, std::uint32_t kick0, ChunkStats& st, batch::PairBatch& b,
                     batch::WallBatch& wb) const {
     using K = batch::KernelOf<Law>;
     const batch::LawParams lp = batch::law_params(law, cp);
-    [[maybe_unused]] const std::uint8_t* band = part.band.data();
     LaneIndex li;
     for (RowSum& a : li.acc) a = RowSum{};
     [[maybe_unused]] const KickArrays ka = kick_arrays(p);
@@ -569,12 +592,9 @@ struct PairLoop {
         a = RowSum{};
       }
       walls_batched(base, cur.i, w, wall1, wb, lp);
-      if constexpr (Parallel) {
-        for (std::uint32_t i = base; i < cur.i; ++i)
-          if (!band[i]) kick_one(i);
-      } else if (kick.on) {
-        half_kick_range(base, cur.i, kick.h, kick.g, ka);
-      }
+      // (rows before kick0, band particles among them: gather_band)
+      const std::uint32_t k0 = std::max(base, kick0);
+      if (kick.on && k0 < cur.i) half_kick_range(k0, cur.i, kick.h, kick.g, ka);
       if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
         li.acc[0] = li.acc[cur.i - base];  // carry the cut row's partial sums
         li.acc[cur.i - base] = RowSum{};
@@ -642,19 +662,20 @@ struct PairLoop {
 
   /// Rows [row0, row1) with the batched loop when the law has a SIMD form.
   void run_rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0, std::uint32_t wall1,
-                std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0,
+                std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0, std::uint32_t kick0,
                 ChunkStats& st) const {
     if constexpr (batch::BatchOf<Law>::supported) {
       // Zeroed: the tail lanes of a first batch are computed on zeros.
       auto b = std::make_unique<batch::PairBatch>();
       auto wb = std::make_unique<batch::WallBatch>();
-      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, st, *b, *wb);
+      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, kick0, st, *b, *wb);
     } else {
-      rows(row0, row1, wall0, wall1, band0, band1, defer0, st);
+      rows(row0, row1, wall0, wall1, band0, band1, defer0, kick0, st);
     }
   }
 
-  /// Band particles of chunk c: deferred contributions in row order, own row, walls, kick.
+  /// Band particles of chunk c: deferred contributions in row order, own row, walls, kick; and
+  /// the kick of the other rows before part.kick_begin[c].
   void gather_band(std::size_t c, ChunkStats& st) const {
     std::uint32_t w = part.wall_begin[c];
     const std::uint32_t wall_end = part.wall_begin[c + 1];
@@ -673,6 +694,8 @@ struct PairLoop {
       p.tx[k] = t0 + o.t[0], p.ty[k] = t1 + o.t[1], p.tz[k] = t2 + o.t[2];
       finish(k, w, wall_end, st);
     }
+    for (std::uint32_t i = part.row_begin[c]; i < part.kick_begin[c]; ++i)
+      if (!part.band[i]) kick_one(i);
   }
 };
 
@@ -700,7 +723,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
     if (!kick.zeroed) loop.zero(0, n);
-    loop.run_rows(0, n, 0, nw, 0, 0, 0, cs[0]);
+    loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, cs[0]);
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
     const int chunks = part.chunks;
@@ -710,7 +733,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
       if (!kick.zeroed) loop.zero(part.row_begin[u], part.row_begin[u + 1]);
       loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
                     part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
-                    part.defer_begin[u], cs[u]);
+                    part.defer_begin[u], part.kick_begin[u], cs[u]);
     });
     ThreadTeam::shared().run(chunks, [&](int c) {
       loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);

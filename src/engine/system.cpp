@@ -208,7 +208,7 @@ void System::step(const Vec3& gravity_next) {
   const float* by = track ? neighbors.by.data() : nullptr;
   const float* bz = track ? neighbors.bz.data() : nullptr;
   // First half kick + drift, and the largest displacement since the last build; the batched
-  // fill's records written on the way (when the force loop uses them: one thread, small N).
+  // fill's records written on the way (when the force loop uses them: AVX-512, small N).
   double max_d2 = 0.0;
   const int t = usable_threads(threads);
   PosR* posr = nullptr;
@@ -223,7 +223,12 @@ void System::step(const Vec3& gravity_next) {
     max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr, kinr);
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
-    const std::vector<std::size_t> r = even_split(n, t);
+    // The force loop's chunks when they are at hand (the previous step's partition: any split
+    // gives the same result), so that each thread drifts the particles whose forces it computes
+    // and their arrays stay in its core's cache.
+    std::vector<std::size_t> r = even_split(n, t);
+    if (partition_.chunks == t && partition_.n == n)
+      for (std::size_t c = 0; c < r.size(); ++c) r[c] = partition_.row_begin[c];
     ThreadTeam::shared().run(t, [&](int c) {
       const auto u = static_cast<std::size_t>(c);
       part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz, posr, kinr);
