@@ -1,12 +1,15 @@
 #include "engine/force_partition.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 
 namespace tiltdem {
 
 void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int threads) {
-  if (generation == nl.generation() && n == n_particles && requested == threads) return;
+  if (generation == nl.generation() && n == n_particles && requested == threads && !rebalance)
+    return;
+  rebalance = false;
   generation = nl.generation();
   n = n_particles;
   requested = threads;
@@ -23,16 +26,27 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   const std::uint32_t* off = nl.offset.data();
   const std::uint32_t* partner = nl.partner.data();
   const auto C = static_cast<std::size_t>(chunks);
-  // Chunk boundaries balance entries + rows.
+  // Chunk boundaries split entries + rows in the proportions `share`.
+  if (share.size() != C) share.assign(C, 1.0 / static_cast<double>(C));
+  if (busy.size() != C) {
+    busy.assign(C, Busy{});
+    timed = 0;
+  }
   row_begin.assign(C + 1, 0);
   const double total = static_cast<double>(off[n]) + static_cast<double>(n);
   std::size_t i = 0;
+  double upto = 0.0;
   for (std::size_t c = 1; c < C; ++c) {
-    const double target = total * static_cast<double>(c) / static_cast<double>(C);
+    upto += share[c - 1];
+    const double target = total * upto;
     while (i < n && static_cast<double>(off[i]) + static_cast<double>(i) < target) ++i;
     row_begin[c] = static_cast<std::uint32_t>(i);
   }
   row_begin[C] = static_cast<std::uint32_t>(n);
+  work.assign(C, 0.0);
+  for (std::size_t c = 0; c < C; ++c)
+    work[c] = static_cast<double>(off[row_begin[c + 1]] - off[row_begin[c]]) +
+              static_cast<double>(row_begin[c + 1] - row_begin[c]);
   wall_begin.assign(C + 1, 0);
   for (std::size_t c = 0; c <= C; ++c)
     wall_begin[c] = static_cast<std::uint32_t>(
@@ -80,6 +94,41 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   while (c <= C) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
   slots.resize(slot_begin.back());
   own.resize(band_list.size());
+}
+
+void ForcePartition::adapt() {
+  const std::size_t C = busy.size();
+  if (chunks <= 1 || C != static_cast<std::size_t>(chunks) || work.size() != C) return;
+  if (++timed < adapt_steps) return;
+  timed = 0;
+  // Speed of each chunk (cost per second); the split with equal times gives each chunk a share
+  // proportional to its speed.
+  std::vector<double> speed(C, 0.0);
+  double sum = 0.0;
+  bool measured = true;
+  for (std::size_t c = 0; c < C; ++c) {
+    measured = measured && busy[c].seconds > 0.0 && work[c] > 0.0;
+    if (measured) speed[c] = work[c] / busy[c].seconds;
+    sum += speed[c];
+    busy[c].seconds = 0.0;
+  }
+  if (!measured || !(sum > 0.0)) return;
+  const double equal = 1.0 / static_cast<double>(C);
+  std::vector<double> next(C);
+  double norm = 0.0;
+  for (std::size_t c = 0; c < C; ++c) {
+    next[c] = std::clamp(0.5 * share[c] + 0.5 * speed[c] / sum, 0.5 * equal, 1.5 * equal);
+    norm += next[c];
+  }
+  double moved = 0.0;
+  for (std::size_t c = 0; c < C; ++c) {
+    next[c] /= norm;
+    moved = std::max(moved, std::abs(next[c] - share[c]));
+  }
+  if (moved > 0.002) {
+    share = next;
+    rebalance = true;
+  }
 }
 
 }  // namespace tiltdem

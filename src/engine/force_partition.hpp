@@ -61,8 +61,27 @@ struct ForcePartition {
   }
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the
-  /// thread count changed.
+  /// thread count changed, or `adapt` asked for it.
   void update(const NeighborList& nl, std::size_t n_particles, int threads);
+
+  // Load balance. The boundaries split a cost model (entries + rows of the chunk) in the
+  // proportions `share`; `adapt` moves them towards equal measured times of the chunks' rows
+  // (phase A), since a chunk's cost per entry varies with its contacts and walls (the bottom
+  // of a pile has more of both) and with how fast its core runs at the moment (the vCPUs of a
+  // shared machine do not). Any split gives the same results; only the time changes.
+  struct alignas(64) Busy {
+    double seconds = 0.0;  // phase A of this chunk since the last adaptation
+  };
+  std::vector<double> share;  // chunks: fractions of the cost model, summing to 1
+  std::vector<double> work;   // chunks: cost model of the present boundaries
+  std::vector<Busy> busy;     // chunks: written by each chunk's thread
+  std::uint32_t timed = 0;    // steps in `busy`
+  bool rebalance = false;     // recompute the layout at the next update
+  static constexpr std::uint32_t adapt_steps = 128;  // steps per adaptation
+  /// Counts one timed step; every adapt_steps steps updates `share` (halfway to the split that
+  /// would have given equal times, each share within [1/2, 3/2] of the equal one) and asks for
+  /// a new layout when a share moved by more than 0.2 %.
+  void adapt();
 };
 
 }  // namespace tiltdem

@@ -20,6 +20,7 @@
 /// never read particle i (their partners are > k), so this is the serial result.
 /// Docs: docs/performance.md.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -730,14 +731,18 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
     // Phase A: every chunk's rows; phase B (after all of A): band particles.
     ThreadTeam::shared().run(chunks, [&](int c) {
       const auto u = static_cast<std::size_t>(c);
+      const auto t0 = std::chrono::steady_clock::now();
       if (!kick.zeroed) loop.zero(part.row_begin[u], part.row_begin[u + 1]);
       loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
                     part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
                     part.defer_begin[u], part.kick_begin[u], cs[u]);
+      part.busy[u].seconds +=
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     });
     ThreadTeam::shared().run(chunks, [&](int c) {
       loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
     });
+    part.adapt();
   }
   ContactStats out;
   for (const auto& c : cs) {

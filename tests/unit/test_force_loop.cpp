@@ -49,6 +49,17 @@ Evaluated forces_with(const System& s, const Law& law, int threads) {
   return c;
 }
 
+/// forces_with on `threads` chunks whose boundaries split the rows' cost in proportions `share`.
+template <class Law>
+Evaluated forces_split(const System& s, const Law& law, int threads, std::vector<double> share) {
+  Evaluated c{s, {}};
+  ForcePartition part;
+  part.share = std::move(share);
+  accumulate_pair_forces(law, c.sys.contact, c.sys.particles, c.sys.neighbors, c.sys.walls, c.st,
+                         part, threads);
+  return c;
+}
+
 /// Forces, torques, springs, flags (pairs and walls) and contact counts of a and b are the same,
 /// byte for byte.
 void expect_same(const Evaluated& a, const Evaluated& b, int round) {
@@ -218,4 +229,88 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
   EXPECT_GT(longest_row, batch::PairBatch::capacity);  // a row cut into batches
   EXPECT_GT(middle_row, 16u);                          // and one longer than 16 entries
   EXPECT_GT(ended, 0u);                                // the reset path ran
+}
+
+// The load balance (ForcePartition::adapt) moves the chunk boundaries; every split must give the
+// same bits as one thread, and the adaptation must move work away from the slower chunk.
+namespace {
+/// 1200 spheres on a cubic lattice of spacing 0.98 with radii 0.5 (1 +- 0.02) and positions
+/// jittered by up to 0.01 (most neighbours touch), random velocities, in a closed box, after 20
+/// steps without gravity.
+void make_dense_pile(System& s) {
+  Rng rng(21);
+  for (int z = 0; z < 12; ++z)
+    for (int y = 0; y < 10; ++y)
+      for (int x = 0; x < 10; ++x) {
+        const Vec3 c{0.6 + 0.98 * x + rng.uniform(-0.01, 0.01),
+                     0.6 + 0.98 * y + rng.uniform(-0.01, 0.01),
+                     0.6 + 0.98 * z + rng.uniform(-0.01, 0.01)};
+        const std::size_t i = s.particles.size();
+        s.particles.add(c, 0.5 * (1.0 + rng.uniform(-0.02, 0.02)), unit_density,
+                        static_cast<std::int64_t>(i));
+        s.particles.set_vel(
+            i, {rng.uniform(-0.01, 0.01), rng.uniform(-0.01, 0.01), rng.uniform(-0.01, 0.01)});
+      }
+  s.walls = closed_box(11.0, 11.0, 13.0);
+  s.contact = contact_params(0.8, 0.4);
+  s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
+  const Vec3 g{0.0, 0.0, 0.0};
+  s.initialize(g);
+  for (int k = 0; k < 20; ++k) s.step(g);
+}
+}  // namespace
+
+TEST(ForceLoop, every_split_of_the_rows_gives_the_same_bits) {
+  System s;
+  make_dense_pile(s);
+  dispatch_dry_law(s.contact, [&](const auto& law) {
+    const Evaluated one = forces_with(s, law, 1);
+    std::printf("[measured] %zu spheres, %llu touching pairs\n", s.particles.size(),
+                static_cast<unsigned long long>(one.st.touching));
+    EXPECT_GT(one.st.touching, 1000u);
+    for (const auto& share : std::vector<std::vector<double>>{
+             {0.5, 0.5}, {0.25, 0.75}, {0.75, 0.25}, {0.2, 0.3, 0.5}, {0.5, 0.4, 0.1}}) {
+      const Evaluated split = forces_split(s, law, static_cast<int>(share.size()), share);
+      expect_same(one, split, static_cast<int>(share.size() * 100 + share[0] * 100));
+    }
+  });
+}
+
+TEST(ForceLoop, the_load_balance_moves_rows_to_the_faster_chunk) {
+  System s;
+  make_dense_pile(s);
+  ForcePartition part;
+  part.update(s.neighbors, s.particles.size(), 2);
+  ASSERT_EQ(part.chunks, 2);
+  const std::uint32_t boundary = part.row_begin[1];
+  // Chunk 0 takes twice as long per unit of cost: its share goes towards 1/3, halfway per
+  // adaptation, and the layout follows at the next update.
+  const auto run = [&](double t0, double t1) {
+    for (std::uint32_t k = 0; k < ForcePartition::adapt_steps; ++k) {
+      part.busy[0].seconds += t0 * part.work[0];
+      part.busy[1].seconds += t1 * part.work[1];
+      part.adapt();
+    }
+  };
+  run(2.0, 1.0);
+  EXPECT_TRUE(part.rebalance);
+  EXPECT_NEAR(part.share[0], 0.5 * 0.5 + 0.5 / 3.0, 1e-12);
+  part.update(s.neighbors, s.particles.size(), 2);
+  EXPECT_FALSE(part.rebalance);
+  EXPECT_LT(part.row_begin[1], boundary);
+  for (int k = 0; k < 10; ++k) {
+    run(2.0, 1.0);
+    part.update(s.neighbors, s.particles.size(), 2);
+  }
+  EXPECT_NEAR(part.share[0], 1.0 / 3.0, 0.005);  // (it stops once a step would be < 0.002)
+  // Equal speeds: no change, no new layout.
+  for (int k = 0; k < 10; ++k) run(1.0, 1.0);
+  part.update(s.neighbors, s.particles.size(), 2);
+  const double settled = part.share[0];
+  run(1.0, 1.0);
+  EXPECT_FALSE(part.rebalance);
+  EXPECT_DOUBLE_EQ(part.share[0], settled);
+  // A chunk 100 times slower: the share stops at half the equal one.
+  for (int k = 0; k < 20; ++k) run(100.0, 1.0);
+  EXPECT_NEAR(part.share[0], 0.25, 1e-12);
 }
