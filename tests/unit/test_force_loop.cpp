@@ -10,6 +10,7 @@
 #include <cstring>
 #include <numbers>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "contact/capillary.hpp"
@@ -58,6 +59,17 @@ Evaluated forces_split(const System& s, const Law& law, int threads, std::vector
   accumulate_pair_forces(law, c.sys.contact, c.sys.particles, c.sys.neighbors, c.sys.walls, c.st,
                          part, threads);
   return c;
+}
+
+/// Walls, test contact parameters (e = 0.8, mu = 0.4), dt = t_c / 50, then 20 steps without
+/// gravity.
+void start_without_gravity(System& s, std::vector<Wall> walls) {
+  s.walls = std::move(walls);
+  s.contact = contact_params(0.8, 0.4);
+  s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
+  const Vec3 g{0.0, 0.0, 0.0};
+  s.initialize(g);
+  for (int k = 0; k < 20; ++k) s.step(g);
 }
 
 /// Forces, torques, springs, flags (pairs and walls) and contact counts of a and b are the same,
@@ -178,12 +190,8 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
   };
   place(s.particles.pos(1), 2.0, 60);  // around the middle sphere first: its row holds them all
   place(centre, 6.0, 700);
-  s.walls = closed_box(16.0, 16.0, 16.0);
-  s.contact = contact_params(0.8, 0.4);
-  s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
+  start_without_gravity(s, closed_box(16.0, 16.0, 16.0));
   const Vec3 g{0.0, 0.0, 0.0};
-  s.initialize(g);
-  for (int k = 0; k < 20; ++k) s.step(g);
 
   std::size_t checked = 0, longest_row = 0, ended = 0, middle_row = 0;
   for (int round = 0; round < 4; ++round) {
@@ -251,12 +259,7 @@ void make_dense_pile(System& s) {
         s.particles.set_vel(
             i, {rng.uniform(-0.01, 0.01), rng.uniform(-0.01, 0.01), rng.uniform(-0.01, 0.01)});
       }
-  s.walls = closed_box(11.0, 11.0, 13.0);
-  s.contact = contact_params(0.8, 0.4);
-  s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
-  const Vec3 g{0.0, 0.0, 0.0};
-  s.initialize(g);
-  for (int k = 0; k < 20; ++k) s.step(g);
+  start_without_gravity(s, closed_box(11.0, 11.0, 13.0));
 }
 }  // namespace
 
