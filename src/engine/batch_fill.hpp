@@ -130,7 +130,8 @@ __attribute__((target("arch=x86-64-v4"))) inline void row_index(const std::uint3
 /// The range test of entries [0, n8) (n8 a multiple of 8): the in-range ones are appended from
 /// lane `c` on (returns the new count), the state of the out-of-reach ones is reset (flags 0,
 /// spring 0). Up to 7 places past the last appended lane are overwritten (the lane arrays have 8
-/// places of slack). For the serial force loop (no deferred slots of band particles).
+/// places of slack). Deferred slots of band partners (threaded loop) are not its business: the
+/// force loop matches them to the lanes afterwards (PairLoop::fill).
 __attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries& in,
                                                                    std::size_t n8,
                                                                    const Lanes& out_lanes,
