@@ -278,7 +278,7 @@ int main(int argc, char** argv) {
       const Config cfg =
           Config::from_toml_string(d.attribute<std::string>("/config"), packing_path + ":/config");
       const Model model = build_model(cfg);
-      System sys = make_system(model, 0);
+      System sys = make_system(model, cfg);
       load_packing(packing_path, model, sys);
       write_lammps_data(export_out, sys.particles, model.box, model.units);
       const std::string in = export_out + ".in";

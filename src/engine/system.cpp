@@ -262,14 +262,21 @@ void System::sort_spatially() {
   const std::size_t n = p.size();
   rebuilds_since_sort_ = 0;
   if (n == 0) return;
-  // Sort by cell of a grid with edge ~ one diameter, z-major then y then x.
-  double lo[3] = {p.x[0], p.y[0], p.z[0]};
+  // Sort by cell of a grid with edge ~ one diameter: the major axis first (sort_order).
+  double lo[3] = {p.x[0], p.y[0], p.z[0]}, hi[3] = {p.x[0], p.y[0], p.z[0]};
   double rmax = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
-    lo[0] = std::min(lo[0], p.x[i]);
-    lo[1] = std::min(lo[1], p.y[i]);
-    lo[2] = std::min(lo[2], p.z[i]);
+    lo[0] = std::min(lo[0], p.x[i]), hi[0] = std::max(hi[0], p.x[i]);
+    lo[1] = std::min(lo[1], p.y[i]), hi[1] = std::max(hi[1], p.y[i]);
+    lo[2] = std::min(lo[2], p.z[i]), hi[2] = std::max(hi[2], p.z[i]);
     rmax = std::max(rmax, p.radius[i]);
+  }
+  // shift[a]: where axis a's cell index goes in the key (40: major, 20, 0: minor).
+  int shift[3] = {0, 20, 40};  // zyx
+  if (sort_order == SortOrder::longest_first) {
+    int axes[3] = {2, 1, 0};  // ties keep z before y before x
+    std::stable_sort(axes, axes + 3, [&](int a, int b) { return hi[a] - lo[a] > hi[b] - lo[b]; });
+    for (int k = 0; k < 3; ++k) shift[axes[k]] = 40 - 20 * k;
   }
   const double inv = 1.0 / std::max(2.0 * rmax, 1e-12);
   std::vector<std::uint64_t> key(n);
@@ -277,7 +284,7 @@ void System::sort_spatially() {
     const auto cx = static_cast<std::uint64_t>(std::clamp((p.x[i] - lo[0]) * inv, 0.0, 1048575.0));
     const auto cy = static_cast<std::uint64_t>(std::clamp((p.y[i] - lo[1]) * inv, 0.0, 1048575.0));
     const auto cz = static_cast<std::uint64_t>(std::clamp((p.z[i] - lo[2]) * inv, 0.0, 1048575.0));
-    key[i] = (cz << 40) | (cy << 20) | cx;
+    key[i] = (cx << shift[0]) | (cy << shift[1]) | (cz << shift[2]);
   }
   std::vector<std::uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);

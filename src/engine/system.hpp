@@ -48,6 +48,13 @@ class System {
   double time = 0.0;
   std::uint64_t step_count = 0;
   int sort_interval = 20;  // rebuilds between spatial re-sorts (0: never re-sort)
+  /// Axis order of the spatial re-sort (cells of edge one diameter, sorted by the major axis
+  /// first). longest_first: the packing's longest extent is the major axis, so the cell layers
+  /// that consecutive rows' partners span are the smallest (N = 10^6: +20 %; two threads: +13 %,
+  /// fewer band particles between chunks; docs/performance.md); zyx: z, y, x (the order of the
+  /// builds before session 7, whose trajectories it reproduces bit for bit).
+  enum class SortOrder { longest_first, zyx };
+  SortOrder sort_order = SortOrder::longest_first;
   /// Threads for the step loop and neighbour builds (core/thread_team.hpp). Results are bitwise
   /// the same for any value (docs/performance.md).
   int threads = 1;

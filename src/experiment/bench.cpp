@@ -98,7 +98,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
   const std::size_t n_base = opt.n / static_cast<std::size_t>(opt.tile * opt.tile);
   const Config cfg = bench_config(n_base, opt.seed);
   const Model model = build_model(cfg);
-  System sys = make_system(model, static_cast<int>(cfg.integer("neighbor.sort_interval")));
+  System sys = make_system(model, cfg);
   sys.threads = std::max(1, opt.threads);
   BenchResult r;
   const auto t_prep = Clock::now();
@@ -140,8 +140,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
   if (opt.tile > 1) {
     const Config tcfg = bench_config(opt.n, opt.seed);
     tiled_model = build_model(tcfg);
-    System tiled =
-        make_system(tiled_model, static_cast<int>(tcfg.integer("neighbor.sort_interval")));
+    System tiled = make_system(tiled_model, tcfg);
     tile_packing(std::move(sys), model.box.lx, model.box.ly, opt.tile, tiled_model, tiled);
     sys = std::move(tiled);
     m = &tiled_model;
@@ -166,6 +165,8 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
         opt.export_dir + "/in.contact",
         lammps_input_lines(m->contact, m->units, sys.neighbors.skin, m->g, m->box, sys.particles));
   }
+  // The order a run's preparation leaves (a cached packing may hold another one).
+  if (sys.sort_interval > 0) sys.sort_spatially();
   // Timed loop.
   const Vec3 g = m->gravity(opt.tilt);
   sys.reset_phase_times();

@@ -40,7 +40,7 @@ void say(const LogFn& log, const std::string& s) {
 
 }  // namespace
 
-System make_system(const Model& model, int sort_interval) {
+System make_system(const Model& model, const Config& cfg) {
   System s;
   s.walls = model.box.walls();
   s.contact = model.contact;
@@ -48,7 +48,9 @@ System make_system(const Model& model, int sort_interval) {
   s.neighbors.skin = model.skin;
   s.cohesion = CohesionSettings{};  // packings are built dry; humidify_packing() switches
   s.neighbors.range = s.law_range();
-  s.sort_interval = sort_interval;
+  s.sort_interval = static_cast<int>(cfg.integer("neighbor.sort_interval"));
+  s.sort_order = cfg.str("neighbor.sort_order") == "zyx" ? System::SortOrder::zyx
+                                                         : System::SortOrder::longest_first;
   return s;
 }
 
@@ -238,7 +240,7 @@ void put_units(const Model& m, StateData& d) {
 PrepareReport prepare_packing(const Config& cfg, const std::string& path, const LogFn& log,
                               const ProgressFn& progress) {
   const Model model = build_model(cfg);
-  System sys = make_system(model, static_cast<int>(cfg.integer("neighbor.sort_interval")));
+  System sys = make_system(model, cfg);
   PrepareReport rep = deposit(cfg, model, sys);
   say(log, fmt::format("deposit: {} spheres in {:.3f} s (Powell), floor areal fraction {:.4f}",
                        rep.n, rep.deposition_seconds, rep.floor_areal_fraction));
@@ -338,7 +340,7 @@ class Experiment {
  public:
   Experiment(const Config& cfg, const RunOptions& opt)
       : cfg_(cfg), opt_(opt), model_(build_model(cfg)) {
-    sys_ = make_system(model_, static_cast<int>(cfg.integer("neighbor.sort_interval")));
+    sys_ = make_system(model_, cfg);
     sys_.threads = std::max(1, opt.threads);
     const double v1 = cfg.num("measure.v1");
     det_cfg_ = DetectorConfig::from_v1(v1, cfg.num("measure.stop_duration"));

@@ -55,7 +55,8 @@ struct PrepareReport {
 };
 
 /// Builds a System for the model (walls, contact parameters, dt) with no particles.
-System make_system(const Model& model, int sort_interval);
+/// The system of a model, without particles; the neighbour settings from cfg (neighbor.*).
+System make_system(const Model& model, const Config& cfg);
 /// Powell deposition of the configured grains into `sys` (reduced units), returning diagnostics.
 PrepareReport deposit(const Config& cfg, const Model& model, System& sys);
 /// Bulk solid fraction and coordination of the current packing.

@@ -172,6 +172,9 @@ std::vector<KeySpec> build_schema() {
            "Verlet skin added to the contact/bridge cutoff"),
       whole("neighbor.sort_interval", "1", 20, at_least(0),
             "neighbour rebuilds between spatial re-sorts of the particles (0 = never sort)"),
+      choice("neighbor.sort_order", "longest_first", {"longest_first", "zyx"},
+             "axis order of the re-sort: the packing's longest extent first (faster), or z, y, x "
+             "(the trajectories of builds before 2026-12-14 05:45)"),
 
       // --- prepare -----------------------------------------------------------------------------
       real("prepare.layer_thickness", "R_mean", 0.1, left_open(0, 2),

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <numeric>
@@ -386,4 +387,41 @@ TEST(SystemHistory, initialize_does_not_advance_history) {
   s.step({});
   // One increment with the half-step slip velocity (already slowed by ~1 % by the damping).
   EXPECT_NEAR(s.neighbors.xi[0].y, s.dt * 1e-3, 0.02 * s.dt * 1e-3);
+}
+
+// The re-sort's major axis: the packing's longest extent (sort_order longest_first), or z
+// (zyx). Spheres at random in a 24 x 6 x 4 box: sorted longest first, the cell index along x never
+// decreases from slot to slot; sorted zyx, the one along z never does. Either way the history
+// is carried (SystemHistory.sort_spatially_keeps_history_and_forces checks that in detail).
+TEST(SystemHistory, sort_order_puts_the_longest_extent_first) {
+  for (const auto order : {System::SortOrder::longest_first, System::SortOrder::zyx}) {
+    System s;
+    Rng rng(5);
+    random_packing(s.particles, 300, 0.5, 0.1, {0.0, 0.0, 0.0}, {24.0, 6.0, 4.0}, 0.0, rng);
+    s.walls = closed_box(24.0, 6.0, 4.0);
+    s.contact = contact_params(0.8, 0.4);
+    s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
+    s.sort_order = order;
+    s.initialize({0.0, 0.0, -1e-3});
+    s.sort_spatially();
+    const Particles& p = s.particles;
+    double rmax = 0.0, lo[3] = {p.x[0], p.y[0], p.z[0]};
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      rmax = std::max(rmax, p.radius[i]);
+      lo[0] = std::min(lo[0], p.x[i]), lo[2] = std::min(lo[2], p.z[i]);
+    }
+    const bool x_major = order == System::SortOrder::longest_first;
+    const std::vector<double>& c = x_major ? p.x : p.z;
+    const double c0 = x_major ? lo[0] : lo[2];
+    std::size_t steps_down = 0;
+    const double inv = 1.0 / (2.0 * rmax);  // the sort's cell index
+    for (std::size_t i = 1; i < p.size(); ++i)
+      steps_down += std::floor((c[i] - c0) * inv) < std::floor((c[i - 1] - c0) * inv);
+    EXPECT_EQ(steps_down, 0u) << (x_major ? "longest first" : "zyx");
+    // and the other axis does go back and forth
+    const std::vector<double>& o = x_major ? p.z : p.x;
+    std::size_t back = 0;
+    for (std::size_t i = 1; i < p.size(); ++i) back += o[i] < o[i - 1] - 1.0;
+    EXPECT_GT(back, 10u);
+  }
 }
