@@ -112,7 +112,7 @@ void ForcePartition::adapt() {
     sum += speed[c];
     busy[c].seconds = 0.0;
   }
-  if (!measured || !(sum > 0.0)) return;
+  if (!measured) return;  // (then every speed is > 0, and so is their sum)
   const double equal = 1.0 / static_cast<double>(C);
   std::vector<double> next(C);
   double norm = 0.0;

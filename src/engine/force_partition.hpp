@@ -56,7 +56,7 @@ struct ForcePartition {
   static constexpr std::size_t records_max_particles = 32768;
   /// The force loop of n particles uses the records: AVX-512, n <= records_max_particles (any
   /// thread count; each thread's drift writes the records of its own chunk).
-  static bool wants_records(std::size_t n, int /*threads*/) {
+  static bool wants_records(std::size_t n) {
     return n <= records_max_particles && batch_fill::avx512();
   }
 

@@ -567,7 +567,7 @@ struct PairLoop {
     const batch::LawParams lp = batch::law_params(law, cp);
     LaneIndex li;
     for (RowSum& a : li.acc) a = RowSum{};
-    [[maybe_unused]] const KickArrays ka = kick_arrays(p);
+    const KickArrays ka = kick_arrays(p);
     FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
     std::uint32_t w = wall0, bc = band0;
     while (cur.i < row1) {
@@ -711,7 +711,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   const auto n = static_cast<std::uint32_t>(p.size());
   const auto nw = static_cast<std::uint32_t>(nl.wall_particle.size());
   part.update(nl, n, threads);
-  part.records = batch::BatchOf<Law>::supported && part.wants_records(n, threads);
+  part.records = batch::BatchOf<Law>::supported && part.wants_records(n);
   if (part.records && !(kick.records_fresh && part.posr.size() == n)) {
     part.posr.resize(n);
     part.kinr.resize(n);

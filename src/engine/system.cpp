@@ -213,7 +213,7 @@ void System::step(const Vec3& gravity_next) {
   const int t = usable_threads(threads);
   PosR* posr = nullptr;
   KinR* kinr = nullptr;
-  if (partition_.wants_records(n, t)) {
+  if (partition_.wants_records(n)) {
     partition_.posr.resize(n);
     partition_.kinr.resize(n);
     posr = partition_.posr.data();

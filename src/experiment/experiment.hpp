@@ -54,8 +54,8 @@ struct PrepareReport {
   double deposition_seconds = 0;  // wall clock
 };
 
-/// Builds a System for the model (walls, contact parameters, dt) with no particles.
-/// The system of a model, without particles; the neighbour settings from cfg (neighbor.*).
+/// Builds a System for the model (walls, contact parameters, dt) with no particles; the neighbour
+/// settings (sort interval and order) from cfg.
 System make_system(const Model& model, const Config& cfg);
 /// Powell deposition of the configured grains into `sys` (reduced units), returning diagnostics.
 PrepareReport deposit(const Config& cfg, const Model& model, System& sys);

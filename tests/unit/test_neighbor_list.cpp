@@ -282,15 +282,17 @@ TEST(NeighborList, missed_contact_counter_detects_a_contact_outside_the_list) {
 
 namespace {
 
-/// A pile settling under gravity (kappa = 1e3) with friction, so that contacts carry history.
-void settling_pile(System& s, std::uint64_t seed) {
+/// A pile settling under gravity (kappa = 1e3) with friction, so that contacts carry history:
+/// 300 spheres placed at random in `box`, then `steps` steps.
+void settling_pile(System& s, std::uint64_t seed, const Vec3& box = {6.0, 6.0, 12.0},
+                   int steps = 3000) {
   Rng rng(seed);
-  random_packing(s.particles, 300, 0.5, 0.1, {0.0, 0.0, 0.0}, {6.0, 6.0, 12.0}, 0.0, rng);
-  s.walls = closed_box(6.0, 6.0, 12.0);
+  random_packing(s.particles, 300, 0.5, 0.1, {0.0, 0.0, 0.0}, box, 0.0, rng);
+  s.walls = closed_box(box.x, box.y, box.z);
   s.contact = contact_params(0.8, 0.4);
   s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
   s.initialize({0.0, 0.0, -1e-3});
-  for (int k = 0; k < 3000; ++k) s.step({0.0, 0.0, -1e-3});
+  for (int k = 0; k < steps; ++k) s.step({0.0, 0.0, -1e-3});
 }
 
 std::map<std::pair<std::int64_t, std::int64_t>, Vec3> history_by_ids(const System& s) {
@@ -391,18 +393,13 @@ TEST(SystemHistory, initialize_does_not_advance_history) {
 
 // The re-sort's major axis: the packing's longest extent (sort_order longest_first), or z
 // (zyx). Spheres at random in a 24 x 6 x 4 box: sorted longest first, the cell index along x never
-// decreases from slot to slot; sorted zyx, the one along z never does. Either way the history
-// is carried (SystemHistory.sort_spatially_keeps_history_and_forces checks that in detail).
+// decreases from slot to slot; sorted zyx, the one along z never does (the history remap is the
+// same for both: SystemHistory.sort_spatially_keeps_history_and_forces).
 TEST(SystemHistory, sort_order_puts_the_longest_extent_first) {
   for (const auto order : {System::SortOrder::longest_first, System::SortOrder::zyx}) {
     System s;
-    Rng rng(5);
-    random_packing(s.particles, 300, 0.5, 0.1, {0.0, 0.0, 0.0}, {24.0, 6.0, 4.0}, 0.0, rng);
-    s.walls = closed_box(24.0, 6.0, 4.0);
-    s.contact = contact_params(0.8, 0.4);
-    s.dt = s.contact.collision_time(0.5 * 0.729) / 50.0;
     s.sort_order = order;
-    s.initialize({0.0, 0.0, -1e-3});
+    settling_pile(s, 5, {24.0, 6.0, 4.0}, 0);  // (no steps: the spheres where they were placed)
     s.sort_spatially();
     const Particles& p = s.particles;
     double rmax = 0.0, lo[3] = {p.x[0], p.y[0], p.z[0]};
