@@ -154,10 +154,13 @@ void check_settle_stability(const Model& model, const System& sys) {
 }
 
 /// Settles `sys` (fresh: right after deposition; else resumed from a checkpoint). On an
-/// interrupt calls on_interrupt() (which writes a checkpoint) and throws Interrupted.
+/// interrupt calls on_interrupt() (which writes a checkpoint) and throws Interrupted; at every
+/// other rest check calls on_check() (the periodic checkpoint: a run resumed from a rest check
+/// takes the decisions of an uninterrupted one, see settle()).
 void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareReport& rep,
                     const LogFn& log, const ProgressFn& progress, bool fresh,
-                    const std::function<void()>& on_interrupt) {
+                    const std::function<void()>& on_interrupt,
+                    const std::function<void()>& on_check) {
   if (fresh) {
     packing_metrics(model, sys, rep.phi_before, rep.coordination);
     sys.initialize(model.gravity(0.0));
@@ -169,7 +172,9 @@ void settle_packing(const Config& cfg, const Model& model, System& sys, PrepareR
       [&] {
         check_settle_stability(model, sys);
         test_interrupt_hook(sys.step_count);  // test hook, see its definition
-        return interrupt_requested();
+        if (interrupt_requested()) return true;
+        if (on_check) on_check();
+        return false;
       },
       [&](const SettleReport& s) {
         if (!progress) return;
@@ -244,7 +249,7 @@ PrepareReport prepare_packing(const Config& cfg, const std::string& path, const 
   PrepareReport rep = deposit(cfg, model, sys);
   say(log, fmt::format("deposit: {} spheres in {:.3f} s (Powell), floor areal fraction {:.4f}",
                        rep.n, rep.deposition_seconds, rep.floor_areal_fraction));
-  settle_packing(cfg, model, sys, rep, log, progress, true, {});
+  settle_packing(cfg, model, sys, rep, log, progress, true, {}, {});
   StateData d;
   d.kind = StateKind::packing;
   store_system(sys, d);
@@ -479,6 +484,12 @@ void Experiment::run() {
         [&] {
           write_checkpoint();
           write_file_atomic((dir() / "log.txt").string(), log_.str());
+        },
+        [&] {
+          if (ckpt_interval_ > 0 && wall_seconds(last_ckpt_) >= ckpt_interval_) {
+            write_checkpoint();
+            write_file_atomic((dir() / "log.txt").string(), log_.str());
+          }
         });
     humidify_packing(
         cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);

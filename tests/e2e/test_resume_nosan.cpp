@@ -3,6 +3,7 @@
 //  - SIGINT in the middle of the tilt (once the snapshot at 24 deg is written), exit 130;
 //  - SIGINT while settling (once the settle progress line is printed), exit 130;
 //  - SIGTERM twice (the tilt, then the resumed run), exit 143, resumed from DIR/config.toml;
+//  - SIGKILL while settling, resumed from the last periodic checkpoint;
 //  - at an exact step in the middle of the first avalanche, through the program's test hook
 //    TILTDEM_TEST_INTERRUPT_AT_STEP (as a SIGINT).
 // The final timeseries.csv, events.csv, summary.json, snapshots and config.toml are compared with
@@ -172,6 +173,39 @@ TEST(Resume, sigint_while_settling_then_resume_gives_the_uninterrupted_result) {
   ASSERT_EQ(resumed.exit_code, 0) << resumed.describe();
   expect_same_results(ref, out);
   EXPECT_CONTAINS(read_file(out / "log.txt"), "deposit: 300 spheres");
+}
+
+// Killed (SIGKILL: no chance to write anything) while settling, after a periodic checkpoint: the
+// run resumes from that checkpoint to the uninterrupted result. Settling is a long phase of a
+// paper-scale run (tens of minutes), so it checkpoints on the wall-clock interval too.
+TEST(Resume, killed_while_settling_resumes_from_the_periodic_checkpoint) {
+  ScratchDir scratch("resume");
+  const std::vector<std::string> often = {"--set", "output.checkpoint_interval=0.01"};
+  auto args = [&](const fs::path& out) {
+    std::vector<std::string> a = {"run", kConfig, "-o", out.string()};
+    a.insert(a.end(), often.begin(), often.end());
+    return a;
+  };
+  const fs::path ref = scratch / "reference";
+  const ProcessResult r0 = run_tiltdem(args(ref));
+  ASSERT_EQ(r0.exit_code, 0) << r0.describe();
+
+  const fs::path out = scratch / "run";
+  const fs::path cp = out / "checkpoints" / "checkpoint.h5";
+  const ProcessResult r = interrupt(
+      scratch, args(out), [&](Child&) { return fs::exists(cp) && read_checkpoint(out).phase == 1; },
+      SIGKILL);
+  EXPECT_EQ(r.term_signal, SIGKILL) << r.describe();
+  const Checkpoint c = read_checkpoint(out);
+  ASSERT_EQ(c.phase, 1);
+  std::printf("[measured] killed while settling, last checkpoint at step %lld\n",
+              static_cast<long long>(c.step));
+
+  std::vector<std::string> resume = args(out);
+  resume.push_back("--resume");
+  const ProcessResult resumed = run_tiltdem(resume);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.describe();
+  expect_same_results(ref, out);
 }
 
 TEST(Resume, sigterm_twice_then_resume_from_config_toml_gives_the_uninterrupted_result) {
