@@ -50,9 +50,14 @@ struct ForcePartition {
   std::vector<PosR> posr;  // (x, y, z, R)
   std::vector<KinR> kinr;  // (v, m, w, R)
   bool records = false;
+  // With records: the partners' shares of the batched loop, per particle, one 48-byte line
+  // segment instead of six arrays (the scatter's read-modify-writes touch one or two cache
+  // lines, not six); folded into fx..tz after the particle's own row. Zero between loops.
+  std::vector<RowSum> packed;
   /// Largest N that uses the records: they add 96 bytes per particle to write and read every
-  /// step, which pays while the particle arrays stay in cache (N = 16 000, one thread: +16 %) and
-  /// costs beyond (N = 64 000: -10 % with one thread, -25 % with two; docs/performance.md).
+  /// step (and `packed` 48 bytes), which pays while the particle arrays stay in cache (N = 16 000,
+  /// one thread: +16 %) and costs beyond (N = 64 000: -10 % with one thread, -25 % with two;
+  /// docs/performance.md).
   static constexpr std::size_t records_max_particles = 32768;
   /// The force loop of n particles uses the records: AVX-512, n <= records_max_particles (any
   /// thread count; each thread's drift writes the records of its own chunk).

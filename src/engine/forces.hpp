@@ -508,11 +508,12 @@ struct PairLoop {
   /// Stage 3: the evaluated lanes in entry order: state written back, own-row sums, and the
   /// partner's share. Non-interacting lanes carry exact zeros: adding +0 leaves every sum as it
   /// is (a sum that starts at +0 is never -0), so no lane needs a branch.
+  template <bool Packed>
   static void apply(std::size_t n, const batch::PairBatch& __restrict b,
                     const LaneIndex& __restrict li, RowSum* __restrict acc, double* __restrict fx,
                     double* __restrict fy, double* __restrict fz, double* __restrict tx,
-                    double* __restrict ty, double* __restrict tz, Vec3* __restrict hist,
-                    std::uint8_t* __restrict flg,
+                    double* __restrict ty, double* __restrict tz, RowSum* __restrict packed,
+                    Vec3* __restrict hist, std::uint8_t* __restrict flg,
                     [[maybe_unused]] DeferredContribution* __restrict slots, bool freeze) {
     if (n == 0) return;
     // The own-row sums run in registers: lanes come in entry order, so a row's lanes are
@@ -550,8 +551,14 @@ struct PairLoop {
           continue;
         }
       }
-      fx[j] -= f0, fy[j] -= f1, fz[j] -= f2;
-      tx[j] += b.tjx[c], ty[j] += b.tjy[c], tz[j] += b.tjz[c];
+      if constexpr (Packed) {
+        RowSum& q = packed[j];
+        q.f[0] -= f0, q.f[1] -= f1, q.f[2] -= f2;
+        q.t[0] += b.tjx[c], q.t[1] += b.tjy[c], q.t[2] += b.tjz[c];
+      } else {
+        fx[j] -= f0, fy[j] -= f1, fz[j] -= f2;
+        tx[j] += b.tjx[c], ty[j] += b.tjy[c], tz[j] += b.tjz[c];
+      }
     }
   }
 
@@ -568,6 +575,7 @@ struct PairLoop {
     LaneIndex li;
     for (RowSum& a : li.acc) a = RowSum{};
     const KickArrays ka = kick_arrays(p);
+    RowSum* const packed = part.records ? part.packed.data() : nullptr;
     FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
     std::uint32_t w = wall0, bc = band0;
     while (cur.i < row1) {
@@ -575,9 +583,13 @@ struct PairLoop {
       const std::size_t nlanes = fill(cur, row1, b, li);
       if (nlanes > 0) {
         batch::evaluate<K>(lp, b, nlanes);
-        apply(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(),
-              p.ty.data(), p.tz.data(), nl.xi.data(), nl.flags.data(), part.slots.data(),
-              kick.freeze);
+        if (packed != nullptr)
+          apply<true>(nlanes, b, li, li.acc, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr,
+                      packed, nl.xi.data(), nl.flags.data(), part.slots.data(), kick.freeze);
+        else
+          apply<false>(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(),
+                       p.ty.data(), p.tz.data(), nullptr, nl.xi.data(), nl.flags.data(),
+                       part.slots.data(), kick.freeze);
       }
       // Rows [base, cur.i) are complete; row cur.i may have begun (a row longer than a batch).
       for (std::uint32_t i = base; i < cur.i; ++i) {
@@ -586,6 +598,11 @@ struct PairLoop {
         if constexpr (Parallel) banded = bc < band1 && part.band_list[bc] == i;
         if (banded) {
           part.own[bc++] = a;
+        } else if (packed != nullptr) {
+          RowSum& q = packed[i];
+          p.fx[i] = q.f[0] + a.f[0], p.fy[i] = q.f[1] + a.f[1], p.fz[i] = q.f[2] + a.f[2];
+          p.tx[i] = q.t[0] + a.t[0], p.ty[i] = q.t[1] + a.t[1], p.tz[i] = q.t[2] + a.t[2];
+          q = RowSum{};
         } else {
           p.fx[i] += a.f[0], p.fy[i] += a.f[1], p.fz[i] += a.f[2];
           p.tx[i] += a.t[0], p.ty[i] += a.t[1], p.tz[i] += a.t[2];
@@ -720,6 +737,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
          p.wy.data(), p.wz.data(), p.mass.data(), p.radius.data()},
         0, n, part.posr.data(), part.kinr.data());
   }
+  if (part.records) part.packed.resize(n);  // zero between loops
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
