@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# The paper-dry validation runs (docs/validation.md): three seeds of `tiltdem run paper-dry`, each
+# ~7 h on one core of the 2-core development machine, so they span several sessions. Their
+# checkpoints travel in this folder (git), and every session continues them:
+#
+#   validation/paper-dry/run.sh start K...   continue seeds K (one thread each, niced, in the
+#                                            background) in runs/paper-dry/seedK, from the local
+#                                            checkpoint or, on a fresh machine, from this folder's
+#   validation/paper-dry/run.sh save         stop the running seeds (SIGTERM: they checkpoint and
+#                                            exit) and copy each seed's checkpoint, log and small
+#                                            result files here, to commit
+#   validation/paper-dry/run.sh status       angle, events and checkpoint time of each seed
+#
+# TILTDEM (default build/tiltdem) must produce the same bits as the build that began the runs:
+# the regression tests guard the trajectory; a change that moves it means starting over.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/../.." && pwd)
+exe=${TILTDEM:-$root/build/tiltdem}
+runs=$root/runs/paper-dry
+
+start() {
+  for k in "$@"; do
+    local d=$runs/seed$k
+    mkdir -p "$d/checkpoints"
+    if [ ! -f "$d/checkpoints/checkpoint.h5" ] && [ -f "$here/seed$k/checkpoint.h5" ]; then
+      cp "$here/seed$k/checkpoint.h5" "$d/checkpoints/checkpoint.h5"
+      [ -f "$here/seed$k/log.txt" ] && cp "$here/seed$k/log.txt" "$d/log.txt"
+    fi
+    echo "seed $k: $exe run paper-dry --set run.seed=$k --threads 1 -o $d --resume"
+    (nohup nice -n 19 "$exe" run paper-dry --set run.seed="$k" --threads 1 -o "$d" --resume \
+      >"$runs/seed$k.out" 2>&1 &)
+  done
+}
+
+save() {
+  local pids
+  pids=$(pgrep -f "run paper-dry --set run.seed=" || true)
+  if [ -n "$pids" ]; then
+    kill -CONT $pids 2>/dev/null || true
+    kill -TERM $pids
+    while pgrep -f "run paper-dry --set run.seed=" >/dev/null; do sleep 1; done
+  fi
+  for d in "$runs"/seed*/; do
+    local k
+    k=$(basename "$d")
+    [ -f "$d/checkpoints/checkpoint.h5" ] || continue
+    mkdir -p "$here/$k"
+    cp "$d/checkpoints/checkpoint.h5" "$here/$k/checkpoint.h5"
+    for f in log.txt summary.json events.csv timeseries.csv; do
+      [ -f "$d/$f" ] && cp "$d/$f" "$here/$k/$f"
+    done
+    echo "saved $k"
+  done
+}
+
+status() {
+  for d in "$runs"/seed*/ "$here"/seed*/; do
+    [ -d "$d" ] || continue
+    local log=$d/log.txt
+    [ -f "$log" ] || continue
+    printf '%s: %s\n' "$d" "$(grep -E 'resume: from|avalanche|done in' "$log" | tail -n 2 | tr '\n' ' ')"
+  done
+}
+
+case "${1:-}" in
+  start) shift; start "$@" ;;
+  save) save ;;
+  status) status ;;
+  *) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+esac
