@@ -27,7 +27,7 @@ namespace tiltdem::batch {
 /// writes the outputs and updates xi and flags in place. Lanes [n, round_up(n, 8)) are computed
 /// on whatever they hold and ignored.
 struct PairBatch {
-  static constexpr std::size_t capacity = 128;  // multiple of 8
+  static constexpr std::size_t capacity = 256;  // multiple of 8
   // Inputs: geometry (j minus i), radii, masses, relative velocity v_i - v_j,
   // wsum = R_i w_i + R_j w_j.
   // (dx, dy, dz + 8: the engine's SIMD range test stores whole vectors past the last lane)
@@ -52,7 +52,7 @@ struct PairBatch {
 
 /// A batch of sphere-wall pairs (the same laws with R_j -> infinity and m_eff = m_i).
 struct WallBatch {
-  static constexpr std::size_t capacity = 128;  // multiple of 8
+  static constexpr std::size_t capacity = 256;  // multiple of 8
   // Inputs: normal (-wall normal), overlap R_i - distance, R_i, m_i, v_i, R_i w_i.
   alignas(64) double nx[capacity], ny[capacity], nz[capacity], delta[capacity];
   alignas(64) double ri[capacity], mi[capacity];

@@ -173,9 +173,10 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
   // A big sphere in the middle, a middle-sized one on it, grains placed at random around them,
   // most touching the big one (overlaps up to 0.05 D), no gravity. The big sphere's row is longer
   // than a batch, the middle one's longer than the 16 places a row fills without a loop.
-  const Vec3 centre{8.0, 8.0, 8.0};
-  s.particles.add(centre, 6.0, unit_density, 0);
-  s.particles.add(centre + Vec3{0.0, 0.0, 7.95}, 2.0, unit_density, 1);  // a row of 17..128
+  // (Radius 8: a shell of ~340 grains, more than a batch's 256 entries.)
+  const Vec3 centre{12.0, 12.0, 12.0};
+  s.particles.add(centre, 8.0, unit_density, 0);
+  s.particles.add(centre + Vec3{0.0, 0.0, 9.95}, 2.0, unit_density, 1);  // a row of 17..256
   const auto place = [&](const Vec3& at, double radius, std::size_t upto) {
     for (int tries = 0; tries < 20000 && s.particles.size() < upto; ++tries) {
       const double r = 0.5 * (1.0 + 0.1 * rng.uniform(-1.0, 1.0));
@@ -189,8 +190,8 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
     }
   };
   place(s.particles.pos(1), 2.0, 60);  // around the middle sphere first: its row holds them all
-  place(centre, 6.0, 700);
-  start_without_gravity(s, closed_box(16.0, 16.0, 16.0));
+  place(centre, 8.0, 700);
+  start_without_gravity(s, closed_box(24.0, 24.0, 26.0));
   const Vec3 g{0.0, 0.0, 0.0};
 
   std::size_t checked = 0, longest_row = 0, ended = 0, middle_row = 0;
