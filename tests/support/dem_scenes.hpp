@@ -56,10 +56,12 @@ std::vector<std::size_t> slots_by_id(const Particles& p);
 /// Total linear momentum.
 Vec3 momentum(const Particles& p);
 
-/// The two arrays are equal byte for byte (bitwise comparisons of states).
+/// The two arrays are equal byte for byte (bitwise comparisons of states). (Empty arrays may
+/// have no storage: memcmp must not see their null pointers.)
 template <class T>
 bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0;
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
 /// Reduced units of 1 mm glass spheres (2500 kg/m^3) with kappa = k_n D / (m g) = 2e5, the

@@ -191,10 +191,10 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
   };
   place(s.particles.pos(1), 2.0, 60);  // around the middle sphere first: its row holds them all
   place(centre, 8.0, 700);
-  start_without_gravity(s, closed_box(24.0, 24.0, 26.0));
+  start_without_gravity(s, closed_box(24.0, 24.0, 22.0));  // the top wall cuts the middle one
   const Vec3 g{0.0, 0.0, 0.0};
 
-  std::size_t checked = 0, longest_row = 0, ended = 0, middle_row = 0;
+  std::size_t checked = 0, longest_row = 0, ended = 0, middle_row = 0, wall_touching = 0;
   for (int round = 0; round < 4; ++round) {
     const NeighborList& nl = s.neighbors;
     for (std::size_t i = 0; i + 1 < nl.offset.size(); ++i) {
@@ -215,6 +215,7 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
           const Evaluated b = forces_with(s, reference, std::abs(threads));
           expect_same(a, b, round);
           ++checked;
+          wall_touching = std::max<std::size_t>(wall_touching, b.st.wall_touching);
           // entries whose contact ended since the last step (state reset by the range test)
           for (std::size_t e = 0; e < nl.flags.size(); ++e)
             ended += nl.flags[e] != 0 && b.sys.neighbors.flags[e] == 0;
@@ -232,12 +233,14 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
     }
   }
   std::printf(
-      "[measured] longest rows %zu and %zu entries, %zu contacts ended, %zu evaluations compared\n",
-      longest_row, middle_row, ended, checked);
+      "[measured] longest rows %zu and %zu entries, %zu contacts ended, up to %zu wall contacts, "
+      "%zu evaluations compared\n",
+      longest_row, middle_row, ended, wall_touching, checked);
   EXPECT_EQ(checked, 16u);
   EXPECT_GT(longest_row, batch::PairBatch::capacity);  // a row cut into batches
   EXPECT_GT(middle_row, 16u);                          // and one longer than 16 entries
   EXPECT_GT(ended, 0u);                                // the reset path ran
+  EXPECT_GT(wall_touching, 0u);                        // and the wall loop
 }
 
 // The load balance (ForcePartition::adapt) moves the chunk boundaries; every split must give the
