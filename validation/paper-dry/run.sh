@@ -55,11 +55,16 @@ save() {
 }
 
 status() {
-  for d in "$runs"/seed*/ "$here"/seed*/; do
-    [ -d "$d" ] || continue
-    local log=$d/log.txt
-    [ -f "$log" ] || continue
-    printf '%s: %s\n' "$d" "$(grep -E 'resume: from|avalanche|done in' "$log" | tail -n 2 | tr '\n' ' ')"
+  for d in "$runs"/seed*/checkpoints "$here"/seed*; do
+    local cp=$d/checkpoint.h5 ev
+    [ -f "$cp" ] || continue
+    ev=$(dirname "$cp")/events.csv
+    [ -f "$ev" ] || ev=$(dirname "$(dirname "$cp")")/events.csv
+    printf '%s: alpha %s deg, checkpoint of %s; %s precursors, %s avalanches\n' "$cp" \
+      "$(h5dump -a /protocol/alpha "$cp" 2>/dev/null | sed -n 's/^ *(0): //p')" \
+      "$(date -r "$cp" '+%F %H:%M')" \
+      "$(grep -c '^precursor' "$ev" 2>/dev/null || true)" \
+      "$(grep -c '^avalanche' "$ev" 2>/dev/null || true)"
   done
 }
 
