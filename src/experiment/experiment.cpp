@@ -398,6 +398,15 @@ class Experiment {
   void check_leaving();
   void check_stability();
   void write_checkpoint();
+  /// The checkpoint and log.txt (what settling writes, periodically and on an interrupt).
+  void checkpoint_with_log() {
+    write_checkpoint();
+    write_file_atomic((dir() / "log.txt").string(), log_.str());
+  }
+  /// The wall-clock interval since the last checkpoint has passed (output.checkpoint_interval).
+  bool checkpoint_due() const {
+    return ckpt_interval_ > 0 && wall_seconds(last_ckpt_) >= ckpt_interval_;
+  }
   void write_outputs(bool final);
   double alpha_at(std::uint64_t tilt_steps) const {
     return alpha_start_ + rate_ * model_.dt * static_cast<double>(tilt_steps);
@@ -481,15 +490,9 @@ void Experiment::run() {
   if (phase_ == Phase::settle) {
     settle_packing(
         cfg_, model_, sys_, prep_, [&](const std::string& s) { log(s); }, opt_.progress, !resumed,
+        [&] { checkpoint_with_log(); },
         [&] {
-          write_checkpoint();
-          write_file_atomic((dir() / "log.txt").string(), log_.str());
-        },
-        [&] {
-          if (ckpt_interval_ > 0 && wall_seconds(last_ckpt_) >= ckpt_interval_) {
-            write_checkpoint();
-            write_file_atomic((dir() / "log.txt").string(), log_.str());
-          }
+          if (checkpoint_due()) checkpoint_with_log();
         });
     humidify_packing(
         cfg_, model_, sys_, [&](const std::string& s) { log(s); }, alpha_start_);
@@ -589,7 +592,7 @@ void Experiment::tilt_loop() {
         write_file_atomic((dir() / "log.txt").string(), log_.str());
         throw Interrupted(interrupt_signal());
       }
-      if (ckpt_interval_ > 0 && wall_seconds(last_ckpt_) >= ckpt_interval_) {
+      if (checkpoint_due()) {
         write_checkpoint();
         write_outputs(false);
       }
