@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <numeric>
 
+#include "core/memory.hpp"
 #include "core/parallel.hpp"
 #include "core/thread_team.hpp"
 #include "engine/forces.hpp"
@@ -50,11 +51,19 @@ void System::initialize(const Vec3& gravity) {
   compute_forces_frozen();
 }
 
-void System::rebuild_neighbors(std::span<const std::uint32_t> old_to_new) {
+void System::rebuild_neighbors() {
   const auto t0 = Clock::now();
   neighbors.threads = usable_threads(threads);
-  neighbors.build(particles, walls, old_to_new);
+  neighbors.build(particles, walls);
   times_.neighbor += seconds_since(t0);
+}
+
+void System::rebuild_neighbors(std::vector<std::uint32_t>&& old_to_new) {
+  const auto t0 = Clock::now();
+  neighbors.renumber(old_to_new, particles.size());
+  std::vector<std::uint32_t>().swap(old_to_new);  // (peak memory: gone before the new list)
+  times_.neighbor += seconds_since(t0);
+  rebuild_neighbors();
 }
 
 void System::compute_forces(const ForcePass& pass) {
@@ -262,6 +271,7 @@ void System::sort_spatially() {
   const std::size_t n = p.size();
   rebuilds_since_sort_ = 0;
   if (n == 0) return;
+  neighbors.before_renumbering(p);  // (first: the sort's temporaries come on a smaller list)
   // Sort by cell of a grid with edge ~ one diameter: the major axis first (sort_order).
   double lo[3] = {p.x[0], p.y[0], p.z[0]}, hi[3] = {p.x[0], p.y[0], p.z[0]};
   double rmax = 0.0;
@@ -290,11 +300,14 @@ void System::sort_spatially() {
   std::iota(order.begin(), order.end(), 0u);
   std::stable_sort(order.begin(), order.end(),
                    [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b]; });
+  std::vector<std::uint64_t>().swap(key);  // (peak memory: each temporary goes when done)
   std::vector<std::uint32_t> old_to_new(n);
   for (std::size_t k = 0; k < n; ++k) old_to_new[order[k]] = static_cast<std::uint32_t>(k);
   p.permute(order);
+  std::vector<std::uint32_t>().swap(order);
   times_.other += seconds_since(t0);
-  rebuild_neighbors(old_to_new);
+  rebuild_neighbors(std::move(old_to_new));
+  if (n > neighbors.lean_above) release_free_memory();  // the sort's temporaries (lean list)
 }
 
 void System::remove_particles(std::span<const std::uint8_t> flags) {
@@ -303,8 +316,9 @@ void System::remove_particles(std::span<const std::uint8_t> flags) {
   std::uint32_t w = 0;
   for (std::size_t i = 0; i < n; ++i)
     if (!flags[i]) old_to_new[i] = w++;
+  neighbors.before_renumbering(particles);
   particles.remove_if(flags);
-  rebuild_neighbors(old_to_new);
+  rebuild_neighbors(std::move(old_to_new));
   compute_forces_frozen();
 }
 

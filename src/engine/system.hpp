@@ -113,7 +113,10 @@ class System {
   void compute_forces_frozen();
   /// Sets neighbors.range from the law; invalidates the list when it changes.
   void sync_interaction_range();
-  void rebuild_neighbors(std::span<const std::uint32_t> old_to_new = {});
+  void rebuild_neighbors();
+  /// After particles moved to new slots (or were removed): the list renumbered, the map freed,
+  /// then rebuilt.
+  void rebuild_neighbors(std::vector<std::uint32_t>&& old_to_new);
   Vec3 gravity_{};
   ContactStats stats_;
   PhaseTimes times_;

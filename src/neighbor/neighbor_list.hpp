@@ -31,6 +31,11 @@ class NeighborList {
   double skin = 0.1;   // Verlet skin (reduced length)
   double range = 0.0;  // interaction range beyond contact declared by the laws
   int threads = 1;     // threads for build (System sets it); the list does not depend on it
+  /// Above this many particles a rebuild trades a little time for a lower memory peak: the old
+  /// entries a rebuild has nothing to carry from are dropped first, and the old arrays go back
+  /// to the system behind the merge (docs/performance.md, "Memory"). The list, its state and
+  /// its counters are bitwise those of the plain rebuild (tests force both ways).
+  std::size_t lean_above = 32768;
 
   // Sphere-sphere entries.
   std::vector<std::uint32_t> offset;   // size n + 1
@@ -50,6 +55,17 @@ class NeighborList {
   /// or removed since; state is carried along.
   void build(const Particles& p, std::span<const Wall> walls,
              std::span<const std::uint32_t> old_to_new = {});
+
+  /// Carries the entries and their state over to new slots (`old_to_new`, removed_slot for
+  /// particles removed; n particles now), in place: build(p, walls, old_to_new) in two steps, so
+  /// that the caller may free the map before the new list is allocated. Rebuild before forces.
+  void renumber(std::span<const std::uint32_t> old_to_new, std::size_t n);
+
+  /// Call before the particles are permuted or removed and build() is given the slot map: a
+  /// lean list (more than lean_above particles) drops its idle entries now, while the positions
+  /// are still in its numbering, so that the permutation's copies come on a smaller list. The
+  /// list must then be rebuilt before forces are computed (needs_rebuild() says so).
+  void before_renumbering(const Particles& p);
 
   /// Largest squared displacement since the last build.
   double max_displacement2(const Particles& p) const;
@@ -94,6 +110,13 @@ class NeighborList {
  private:
   std::size_t built_n_ = static_cast<std::size_t>(-1);
   std::uint64_t generation_ = 0;
+  std::size_t entries_built_ = 0;  // entries of the last build
+  /// Keeps only the entries a rebuild can carry something from: a pair state (flags or xi not
+  /// all zero bits), or touching at the current positions (so that the missed-contact count
+  /// sees them as listed); the freed tail goes back to the system. Positions in the list's
+  /// numbering.
+  void drop_idle_entries(const Particles& p);
+
   // Cell grid of a build (released at its end).
   std::vector<std::uint32_t> cell_start_, cell_items_;
 };

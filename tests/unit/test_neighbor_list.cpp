@@ -6,15 +6,19 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <map>
 #include <numeric>
 #include <set>
 #include <utility>
 #include <vector>
 
+#include "contact/capillary.hpp"
 #include "core/rng.hpp"
+#include "core/units.hpp"
 #include "engine/system.hpp"
 #include "neighbor/neighbor_list.hpp"
+#include "prepare/humidify.hpp"
 #include "support/dem_scenes.hpp"
 
 using namespace tiltdem;
@@ -420,5 +424,118 @@ TEST(SystemHistory, sort_order_puts_the_longest_extent_first) {
     std::size_t back = 0;
     for (std::size_t i = 1; i < p.size(); ++i) back += o[i] < o[i - 1] - 1.0;
     EXPECT_GT(back, 10u);
+  }
+}
+
+// ---- the lean rebuild (large lists, for the memory peak) ------------------------------------
+
+// A lean rebuild drops the old entries without state before it merges, and renumbers in place:
+// the list it ends with, state and counters included, must be bitwise that of the plain rebuild.
+// A humid shaken pile (bridges: persistent state on pairs apart), re-sorted at every rebuild and
+// with grains removed twice, run both ways side by side.
+TEST(NeighborListLean, lean_rebuilds_give_the_plain_lists_bitwise) {
+  System lean, plain;
+  for (System* s : {&lean, &plain}) {
+    Rng rng(17);
+    random_packing(s->particles, 300, 0.5, 0.1, {0.0, 0.0, 0.0}, {7.0, 5.0, 12.0}, 0.0, rng);
+    for (std::size_t i = 0; i < s->particles.size(); ++i)
+      s->particles.set_vel(
+          i, {rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03)});
+    s->walls = closed_box(7.0, 5.0, 12.0);
+    s->contact = contact_params(0.8, 0.4);
+    s->dt = s->contact.collision_time(0.5 * 0.729) / 50.0;
+    CapillaryInputs in;
+    in.range_ref_fraction = 0.1;
+    s->cohesion.capillary = make_capillary_params(in, glass_units());
+    s->sort_interval = 1;  // every rebuild re-sorts (renumbered, in place)
+  }
+  lean.neighbors.lean_above = 0;
+  const Vec3 g{0.0, 0.0, -1e-3};
+  std::size_t dropped = 0, bridged_apart = 0;
+  for (System* s : {&lean, &plain}) s->initialize(g);
+  for (int k = 0; k < 3000; ++k) {
+    if (k == 1200 || k == 2400) {  // removal: renumbered with gaps
+      if (k == 1200)
+        for (System* s : {&lean, &plain}) humidify(*s);
+      std::vector<std::uint8_t> out(lean.particles.size(), 0);
+      for (std::size_t i = 0; i < out.size(); ++i) out[i] = lean.particles.id[i] % 11 == k % 7;
+      for (System* s : {&lean, &plain}) s->remove_particles(out);
+    }
+    if (k % 500 == 250) {  // an explicit drop: it removes idle entries and keeps the rest
+      const std::size_t before = lean.neighbors.size();
+      NeighborList probe = lean.neighbors;
+      probe.lean_above = 0;
+      probe.before_renumbering(lean.particles);
+      dropped += before - probe.size();
+      for (std::size_t i = 0; i + 1 < lean.neighbors.offset.size(); ++i)
+        for (std::uint32_t e = lean.neighbors.offset[i]; e < lean.neighbors.offset[i + 1]; ++e) {
+          const std::uint32_t j = lean.neighbors.partner[e];
+          const Particles& p = lean.particles;
+          const bool apart = norm(p.pos(j) - p.pos(i)) > p.radius[i] + p.radius[j];
+          bridged_apart += apart && (lean.neighbors.flags[e] & pair_flag::bridge);
+        }
+      EXPECT_TRUE(probe.needs_rebuild(lean.particles));
+    }
+    for (System* s : {&lean, &plain}) s->step(g);
+    if (k % 100 == 99) {
+      ASSERT_TRUE(same_bytes(lean.particles.x, plain.particles.x)) << k;
+      ASSERT_TRUE(same_bytes(lean.particles.wz, plain.particles.wz)) << k;
+      ASSERT_TRUE(same_bytes(lean.neighbors.offset, plain.neighbors.offset)) << k;
+      ASSERT_TRUE(same_bytes(lean.neighbors.partner, plain.neighbors.partner)) << k;
+      ASSERT_TRUE(same_bytes(lean.neighbors.xi, plain.neighbors.xi)) << k;
+      ASSERT_TRUE(same_bytes(lean.neighbors.flags, plain.neighbors.flags)) << k;
+      ASSERT_TRUE(same_bytes(lean.neighbors.wall_xi, plain.neighbors.wall_xi)) << k;
+    }
+  }
+  const NeighborStats &a = lean.neighbors.stats, &b = plain.neighbors.stats;
+  EXPECT_EQ(a.builds, b.builds);
+  EXPECT_EQ(a.missed_contacts, b.missed_contacts);
+  EXPECT_EQ(a.lost_states, b.lost_states);
+  std::printf(
+      "[measured] lean vs plain: %llu builds, %zu entries dropped at the probes, %zu bridges "
+      "apart, %llu missed, %llu lost\n",
+      (unsigned long long)a.builds, dropped, bridged_apart, (unsigned long long)a.missed_contacts,
+      (unsigned long long)a.lost_states);
+  EXPECT_GT(a.builds, 20u);
+  EXPECT_GT(dropped, 100u);       // the lean path did drop entries
+  EXPECT_GT(bridged_apart, 10u);  // and had persistent state apart to keep
+}
+
+// What a lean list keeps: entries with state and entries touching now, although the flags of
+// the last force evaluation say apart (the missed-contact count must not see those as missed).
+TEST(NeighborListLean, drop_keeps_state_and_pairs_touching_now) {
+  for (const std::size_t lean_above : {std::size_t{0}, std::size_t{1000}}) {
+    Particles p;
+    p.add({0.0, 0.0, 0.0}, 0.5, unit_density);
+    p.add({1.05, 0.0, 0.0}, 0.5, unit_density);  // within the skin, apart: idle, dropped
+    p.add({0.0, 3.0, 0.0}, 0.5, unit_density);
+    p.add({1.05, 3.0, 0.0}, 0.5, unit_density);  // apart, with a spring: kept
+    p.add({0.0, 6.0, 0.0}, 0.5, unit_density);
+    p.add({1.05, 6.0, 0.0}, 0.5, unit_density);  // apart, then moved into contact: kept
+    NeighborList nl;
+    nl.skin = 0.2;
+    nl.lean_above = lean_above;
+    nl.build(p, {});
+    ASSERT_EQ(nl.size(), 3u);
+    nl.xi[1] = {0.0, -0.0, 1e-3};
+    p.x[5] = 0.99;
+    NeighborList dropped = nl;
+    dropped.lean_above = 0;
+    dropped.before_renumbering(p);
+    ASSERT_EQ(dropped.size(), 2u);
+    EXPECT_EQ(dropped.partner[0], 3u);
+    EXPECT_EQ(dropped.partner[1], 5u);
+    EXPECT_EQ(dropped.offset, (std::vector<std::uint32_t>{0, 0, 0, 1, 1, 2, 2}));
+    nl.build(p, {});
+    EXPECT_EQ(nl.stats.missed_contacts, 0u) << "lean_above " << lean_above;
+    ASSERT_EQ(nl.size(), 3u);
+    EXPECT_EQ(nl.xi[1], (Vec3{0.0, 0.0, 1e-3}));
+    // A zero state whose bits are not all zero is a state too (-0 survives, as a plain merge
+    // carries it).
+    nl.xi[0] = {-0.0, 0.0, 0.0};
+    NeighborList signed_zero = nl;
+    signed_zero.lean_above = 0;
+    signed_zero.before_renumbering(p);
+    EXPECT_EQ(signed_zero.size(), 3u);
   }
 }
