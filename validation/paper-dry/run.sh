@@ -10,6 +10,9 @@
 #                                            exit) and copy each seed's checkpoint, log and small
 #                                            result files here, to commit
 #   validation/paper-dry/run.sh status       angle, events and checkpoint time of each seed
+#   validation/paper-dry/run.sh table        the committed seeds' first avalanche (theta_m,
+#                                            theta_r) and their mean, as a Markdown table for
+#                                            docs/validation.md
 #
 # TILTDEM (default build/tiltdem) must produce the same bits as the build that began the runs:
 # the regression tests guard the trajectory; a change that moves it means starting over.
@@ -68,9 +71,37 @@ status() {
   done
 }
 
+table() {
+  /usr/bin/python3 - "$here" <<'PY'
+import json, pathlib, statistics, sys
+rows, tm, tr = [], [], []
+for d in sorted(pathlib.Path(sys.argv[1]).glob("seed*")):
+    f = d / "summary.json"
+    if not f.exists():
+        continue
+    s = json.loads(f.read_text())
+    av = s["avalanches"]
+    a = av[0] if av else None
+    if a and a["finished"]:
+        tm.append(a["theta_m_deg"]); tr.append(a["theta_r_deg"])
+    cell = lambda k: "%.2f" % a[k] if a and a.get(k) is not None else "-"
+    rows.append("| %s | %s | %s | %s | %s | %s | %d | %d | %.2f |" % (
+        s["seed"], "yes" if s["complete"] else "no", cell("theta_m_deg"), cell("theta_r_deg"),
+        cell("delta_theta_deg"), cell("alpha_onset_deg"), s["n_avalanches"], s["n_precursors"],
+        s["final_alpha_deg"]))
+print("| seed | run complete | θ_m [°] | θ_r [°] | Δθ [°] | α at onset [°] | avalanches | precursors | α reached [°] |")
+print("|---|---|---|---|---|---|---|---|---|")
+print("\n".join(rows))
+if len(tm) >= 2:
+    print("\nfirst avalanche over %d seeds: θ_m = %.2f ± %.2f°, θ_r = %.2f ± %.2f° (mean ± standard deviation)"
+          % (len(tm), statistics.mean(tm), statistics.stdev(tm), statistics.mean(tr), statistics.stdev(tr)))
+PY
+}
+
 case "${1:-}" in
   start) shift; start "$@" ;;
   save) save ;;
   status) status ;;
-  *) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  table) table ;;
+  *) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac
