@@ -475,7 +475,10 @@ void NeighborList::restore(const Particles& p, std::span<const Wall> walls,
                            std::span<const double> bx_, std::span<const double> by_,
                            std::span<const double> bz_, std::span<const PairRecord> pairs,
                            std::span<const PairRecord> wall_pairs) {
-  Particles at_build = p;
+  // build() reads the positions and radii only: a copy of those, not of every particle array
+  // (at 10^6 spheres 120 B per particle less at the peak of a resume).
+  Particles at_build;
+  at_build.radius = p.radius;
   at_build.x.assign(bx_.begin(), bx_.end());
   at_build.y.assign(by_.begin(), by_.end());
   at_build.z.assign(bz_.begin(), bz_.end());
