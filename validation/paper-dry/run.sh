@@ -25,6 +25,10 @@ runs=$root/runs/paper-dry
 start() {
   for k in "$@"; do
     local d=$runs/seed$k
+    if pgrep -f "run paper-dry --set run.seed=$k " >/dev/null; then
+      echo "seed $k: already running (left running by an earlier session?); not started twice"
+      continue
+    fi
     mkdir -p "$d/checkpoints"
     if [ ! -f "$d/checkpoints/checkpoint.h5" ] && [ -f "$here/seed$k/checkpoint.h5" ]; then
       cp "$here/seed$k/checkpoint.h5" "$d/checkpoints/checkpoint.h5"
