@@ -108,7 +108,8 @@ void NeighborList::before_renumbering(const Particles& p) {
 }
 
 void NeighborList::renumber(std::span<const std::uint32_t> old_to_new, std::size_t n) {
-  const std::size_t old_rows = offset.empty() ? 0 : offset.size() - 1;
+  if (offset.empty()) return;  // never built: nothing to carry (the next build is a first one)
+  const std::size_t old_rows = offset.size() - 1;
   const std::size_t m = partner.size();
   constexpr std::uint32_t gone = 0xFFFFFFFFu;
   std::vector<std::uint32_t> off(n + 1, 0), dest(m);

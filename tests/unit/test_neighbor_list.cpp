@@ -282,6 +282,20 @@ TEST(NeighborList, missed_contact_counter_detects_a_contact_outside_the_list) {
   EXPECT_EQ(nl.stats.missed_contacts, 1u);
 }
 
+// Renumbering a list that was never built carries nothing, and the build after it is a first
+// build: touching pairs are not counted as missed.
+TEST(NeighborList, renumbering_an_unbuilt_list_leaves_a_first_build) {
+  Particles p;
+  p.add({0.0, 0.0, 0.0}, 0.5, unit_density);
+  p.add({0.99, 0.0, 0.0}, 0.5, unit_density);  // touching
+  NeighborList nl;
+  const std::vector<std::uint32_t> swap_slots{1, 0};
+  nl.renumber(swap_slots, 2);
+  nl.build(p, {});
+  EXPECT_EQ(nl.size(), 1u);
+  EXPECT_EQ(nl.stats.missed_contacts, 0u);
+}
+
 // ---- the same through System ---------------------------------------------------------------
 
 namespace {
