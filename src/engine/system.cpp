@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <numeric>
 
-#include "core/memory.hpp"
 #include "core/parallel.hpp"
 #include "core/thread_team.hpp"
 #include "engine/forces.hpp"
@@ -307,7 +306,6 @@ void System::sort_spatially() {
   std::vector<std::uint32_t>().swap(order);
   times_.other += seconds_since(t0);
   rebuild_neighbors(std::move(old_to_new));
-  if (n > neighbors.lean_above) release_free_memory();  // the sort's temporaries (lean list)
 }
 
 void System::remove_particles(std::span<const std::uint8_t> flags) {

@@ -65,6 +65,15 @@ void release_tail(std::vector<T>& v, std::size_t keep) {
   v.resize(keep);  // shrinking writes nothing
 }
 
+/// Spheres i and j overlap at their exact positions, the radii sum widened by a factor
+/// `widen` on its square: the missed-contact test of build() (widen 1), and the one that keeps
+/// an idle entry in drop_idle_entries() (a little wider, so that it keeps at least those).
+bool touching_now(const Particles& p, std::size_t i, std::size_t j, double widen = 1.0) {
+  const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+  const double rc = p.radius[i] + p.radius[j];
+  return dx * dx + dy * dy + dz * dz < rc * rc * widen;
+}
+
 bool zero_bits(const Vec3& v) {
   return (std::bit_cast<std::uint64_t>(v.x) | std::bit_cast<std::uint64_t>(v.y) |
           std::bit_cast<std::uint64_t>(v.z)) == 0;
@@ -81,13 +90,9 @@ void NeighborList::drop_idle_entries(const Particles& p) {
     for (std::uint32_t e = e0; e < e1; ++e) {
       bool keep = flags[e] != 0 || !zero_bits(xi[e]);
       const std::uint32_t j = partner[e];
-      if (!keep && i < p.size() && j < p.size()) {
-        // The missed-contact test of build(), slightly wider: a kept idle entry merges as the
-        // zero state it has, so keeping more than needed changes nothing.
-        const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-        const double rc = p.radius[i] + p.radius[j];
-        keep = dx * dx + dy * dy + dz * dz < rc * rc * (1.0 + 1e-9);
-      }
+      // Touching now (slightly wider than the missed-contact test: a kept idle entry merges as
+      // the zero state it has, so keeping more than needed changes nothing).
+      if (!keep && i < p.size() && j < p.size()) keep = touching_now(p, i, j, 1.0 + 1e-9);
       if (!keep) continue;
       partner[w] = j;
       xi[w] = xi[e];
@@ -209,8 +214,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   // 1. The previous entries in the current numbering: the list's own arrays, after a lean
   //    list dropped its idle entries (here, or in before_renumbering()), and renumbered in place
   //    (renumber()) when slots moved.
-  if (lean && !renumbered && !first && built_n_ != static_cast<std::size_t>(-1))
-    drop_idle_entries(p);
+  if (lean && !renumbered && built_n_ != static_cast<std::size_t>(-1)) drop_idle_entries(p);
   if (renumbered) renumber(old_to_new, n);
   OldRows old;
   old.off = offset.data();
@@ -358,11 +362,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
           ++o;
         } else {
           put(q, Vec3{}, std::uint8_t{0});
-          if (!first) {
-            const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-            const double rc = p.radius[i] + p.radius[j];
-            if (dx * dx + dy * dy + dz * dz < rc * rc) ++cnt.missed;
-          }
+          if (!first && touching_now(p, i, j)) ++cnt.missed;
         }
       }
       for (; o < o1; ++o)
@@ -448,6 +448,7 @@ void NeighborList::build(const Particles& p, std::span<const Wall> walls,
   wall_xi = std::move(nwx);
   wall_flags = std::move(nwf);
 
+  if (lean) release_free_memory();  // the old arrays and the caller's temporaries (a re-sort's)
   built_n_ = n;
   entries_built_ = partner.size();
   ++generation_;
