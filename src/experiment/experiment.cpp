@@ -398,7 +398,8 @@ class Experiment {
   void check_leaving();
   void check_stability();
   void write_checkpoint();
-  /// The checkpoint and log.txt (what settling writes, periodically and on an interrupt).
+  /// The checkpoint and log.txt (what settling writes, periodically and on an interrupt, and
+  /// the tilt on an interrupt).
   void checkpoint_with_log() {
     write_checkpoint();
     write_file_atomic((dir() / "log.txt").string(), log_.str());
@@ -587,9 +588,8 @@ void Experiment::tilt_loop() {
     if (sys_.step_count % 256 == 0) {
       test_interrupt_hook(sys_.step_count);  // test hook, see its definition
       if (interrupt_requested()) {
-        write_checkpoint();
+        checkpoint_with_log();
         write_outputs(false);
-        write_file_atomic((dir() / "log.txt").string(), log_.str());
         throw Interrupted(interrupt_signal());
       }
       if (checkpoint_due()) {
