@@ -3,9 +3,11 @@
 # ~7 h on one core of the 2-core development machine, so they span several sessions. Their
 # checkpoints travel in this folder (git), and every session continues them:
 #
-#   validation/paper-dry/run.sh start K...   continue seeds K (one thread each, niced, in the
+#   validation/paper-dry/run.sh start K...   continue seeds K (THREADS each, niced, in the
 #                                            background) in runs/paper-dry/seedK, from the local
 #                                            checkpoint or, on a fresh machine, from this folder's
+#   validation/paper-dry/run.sh stop K...    stop seeds K (SIGTERM: they checkpoint and exit),
+#                                            to start them again later, e.g. with other THREADS
 #   validation/paper-dry/run.sh save         stop the running seeds (SIGTERM: they checkpoint and
 #                                            exit) and copy each seed's checkpoint, log and small
 #                                            result files here, to commit
@@ -14,12 +16,15 @@
 #                                            theta_r) and their mean, as a Markdown table for
 #                                            docs/validation.md
 #
+# THREADS (default 1) sets the threads of each started seed: a lone seed on a 2-core machine runs
+# ~1.9x faster with THREADS=2, and the results do not depend on the thread count.
 # TILTDEM (default build/tiltdem) must produce the same bits as the build that began the runs:
 # the regression tests guard the trajectory; a change that moves it means starting over.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 exe=${TILTDEM:-$root/build/tiltdem}
+threads=${THREADS:-1}
 runs=$root/runs/paper-dry
 
 start() {
@@ -34,9 +39,21 @@ start() {
       cp "$here/seed$k/checkpoint.h5" "$d/checkpoints/checkpoint.h5"
       [ -f "$here/seed$k/log.txt" ] && cp "$here/seed$k/log.txt" "$d/log.txt"
     fi
-    echo "seed $k: $exe run paper-dry --set run.seed=$k --threads 1 -o $d --resume"
-    (nohup nice -n 19 "$exe" run paper-dry --set run.seed="$k" --threads 1 -o "$d" --resume \
+    echo "seed $k: $exe run paper-dry --set run.seed=$k --threads $threads -o $d --resume"
+    (nohup nice -n 19 "$exe" run paper-dry --set run.seed="$k" --threads "$threads" -o "$d" --resume \
       >"$runs/seed$k.out" 2>&1 &)
+  done
+}
+
+stop() {
+  for k in "$@"; do
+    local pid
+    pid=$(pgrep -f "run paper-dry --set run.seed=$k " || true)
+    [ -n "$pid" ] || { echo "seed $k: not running"; continue; }
+    kill -CONT $pid 2>/dev/null || true
+    kill -TERM $pid
+    while kill -0 $pid 2>/dev/null; do sleep 1; done
+    echo "seed $k: stopped (checkpoint written)"
   done
 }
 
@@ -104,8 +121,9 @@ PY
 
 case "${1:-}" in
   start) shift; start "$@" ;;
+  stop) shift; stop "$@" ;;
   save) save ;;
   status) status ;;
   table) table ;;
-  *) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  *) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac
