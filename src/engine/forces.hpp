@@ -397,6 +397,7 @@ struct PairLoop {
       const double d2 = dx * dx + dy * dy + dz * dz;
       const double rsum = ri + rad[j];
       const std::uint8_t f = flg[e];
+      const Vec3 h = hist[e];
       const bool out = out_of_reach(d2, rsum, range, f, idle);
       std::uint32_t slot = no_slot;
       if constexpr (Parallel) {
@@ -413,9 +414,12 @@ struct PairLoop {
       li.e[c] = e, li.j[c] = j, li.r[c] = r;
       if constexpr (Parallel) li.slot[c] = slot;
       b.dx[c] = dx, b.dy[c] = dy, b.dz[c] = dz;
+      // The spring and flags too, in the same pass (a lane that is not kept is overwritten by the
+      // next; the reset above only happens to such a lane).
+      b.xix[c] = h.x, b.xiy[c] = h.y, b.xiz[c] = h.z;
+      b.flags[c] = f;
       c += !out;
     };
-    std::size_t c_simd = 0;  // lanes [0, c_simd) have their spring and flags
     bool tested = false;
 #ifdef TILTDEM_BATCH_FILL_AVX512
     if (part.records) {
@@ -436,7 +440,6 @@ struct PairLoop {
       const batch_fill::Lanes lanes{li.e, li.j,  li.r,  b.dx,  b.dy,
                                     b.dz, b.xix, b.xiy, b.xiz, b.flags};
       c = batch_fill::test8(in, n8, lanes, c);
-      c_simd = c;
       for (std::uint32_t k = n8; k < ne; ++k) {
         const std::uint32_t r = li.row_of[k], ii = base + r;
         test(e0 + k, r, px[ii], py[ii], pz[ii], rad[ii], false);
@@ -495,12 +498,6 @@ struct PairLoop {
       b.wsx[k] = ri * wx[ii] + rj * wx[j];
       b.wsy[k] = ri * wy[ii] + rj * wy[j];
       b.wsz[k] = ri * wz[ii] + rj * wz[j];
-    }
-    for (std::size_t k = c_simd; k < c; ++k) {
-      const std::uint32_t ee = li.e[k];
-      const Vec3 h = hist[ee];
-      b.xix[k] = h.x, b.xiy[k] = h.y, b.xiz[k] = h.z;
-      b.flags[k] = flg[ee];
     }
     return c;
   }
