@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The paper-dry validation runs (docs/validation.md): three seeds of `tiltdem run paper-dry`, each
-# ~7 h on one core of the 2-core development machine, so they span several sessions. Their
+# ~7 h on one core of an AVX-512 development machine (~14 h on two cores of one without), so they
+# span several sessions. Their
 # checkpoints travel in this folder (git), and every session continues them:
 #
 #   validation/paper-dry/run.sh start K...   continue seeds K (THREADS each, niced, in the
@@ -45,26 +46,29 @@ start() {
   done
 }
 
+# SIGTERM to the runs whose command line matches $1 (they checkpoint and exit; paused ones are
+# woken first), and wait until they are gone.
+terminate() {
+  local pids
+  pids=$(pgrep -f "$1" || true)
+  [ -n "$pids" ] || return 1
+  kill -CONT $pids 2>/dev/null || true
+  kill -TERM $pids
+  while pgrep -f "$1" >/dev/null; do sleep 1; done
+}
+
 stop() {
   for k in "$@"; do
-    local pid
-    pid=$(pgrep -f "run paper-dry --set run.seed=$k " || true)
-    [ -n "$pid" ] || { echo "seed $k: not running"; continue; }
-    kill -CONT $pid 2>/dev/null || true
-    kill -TERM $pid
-    while kill -0 $pid 2>/dev/null; do sleep 1; done
-    echo "seed $k: stopped (checkpoint written)"
+    if terminate "run paper-dry --set run.seed=$k "; then
+      echo "seed $k: stopped (checkpoint written)"
+    else
+      echo "seed $k: not running"
+    fi
   done
 }
 
 save() {
-  local pids
-  pids=$(pgrep -f "run paper-dry --set run.seed=" || true)
-  if [ -n "$pids" ]; then
-    kill -CONT $pids 2>/dev/null || true
-    kill -TERM $pids
-    while pgrep -f "run paper-dry --set run.seed=" >/dev/null; do sleep 1; done
-  fi
+  terminate "run paper-dry --set run.seed=" || true
   for d in "$runs"/seed*/; do
     local k
     k=$(basename "$d")
@@ -125,5 +129,5 @@ case "${1:-}" in
   save) save ;;
   status) status ;;
   table) table ;;
-  *) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  *) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac
