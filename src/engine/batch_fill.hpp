@@ -22,6 +22,13 @@
 #if defined(__x86_64__) && !defined(TILTDEM_NO_SIMD_DISPATCH)
 #include <immintrin.h>
 #define TILTDEM_BATCH_FILL_AVX512 1
+// The instruction sets of x86-64-v4 *added* to the file's own. ("arch=x86-64-v4" would replace
+// them: in a -march=native build on a CPU with extensions outside v4, such as AMD's SSE4a and
+// CLZERO, the intrinsics, compiled with the file's flags, could then not be inlined.)
+#define TILTDEM_TARGET_V4                                                                 \
+  target(                                                                                 \
+      "sse3,ssse3,sse4.1,sse4.2,popcnt,cx16,sahf,avx,avx2,bmi,bmi2,f16c,fma,lzcnt,movbe," \
+      "xsave,avx512f,avx512bw,avx512cd,avx512dq,avx512vl")
 #endif
 
 namespace tiltdem {
@@ -86,10 +93,10 @@ using V4 = double __attribute__((vector_size(32), may_alias));
 using V8 = double __attribute__((vector_size(64), may_alias));
 
 /// The 8 records at p[idx[0..7]] transposed into x, y, z, r vectors (lane q = record q).
-__attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const PosR* p,
-                                                                           const std::uint32_t* idx,
-                                                                           __m512d& x, __m512d& y,
-                                                                           __m512d& z, __m512d& r) {
+__attribute__((TILTDEM_TARGET_V4, always_inline)) inline void load8(const PosR* p,
+                                                                    const std::uint32_t* idx,
+                                                                    __m512d& x, __m512d& y,
+                                                                    __m512d& z, __m512d& r) {
   const V4* a[8];
   for (int q = 0; q < 8; ++q) a[q] = reinterpret_cast<const V4*>(&p[idx[q]].x);
   // z_q = records q and q + 4: [x y z r | x y z r]
@@ -113,10 +120,9 @@ using detail::V8;
 /// at or after e0): row_of[e - e0] = row - base. Row r writes its index over 16 places from its
 /// first entry on with one vector store, and the next row overwrites the excess; a row longer
 /// than 16 entries is filled in full. row_of needs 16 places of slack.
-__attribute__((target("arch=x86-64-v4"))) inline void row_index(const std::uint32_t* offset,
-                                                                std::uint32_t base,
-                                                                std::uint32_t i1, std::uint32_t e0,
-                                                                std::uint32_t* row_of) {
+__attribute__((TILTDEM_TARGET_V4)) inline void row_index(const std::uint32_t* offset,
+                                                         std::uint32_t base, std::uint32_t i1,
+                                                         std::uint32_t e0, std::uint32_t* row_of) {
   for (std::uint32_t r = base; r < i1; ++r) {
     const std::uint32_t first = (offset[r] > e0 ? offset[r] : e0) - e0;
     const std::uint32_t rel = r - base;
@@ -132,10 +138,8 @@ __attribute__((target("arch=x86-64-v4"))) inline void row_index(const std::uint3
 /// spring 0). Up to 7 places past the last appended lane are overwritten (the lane arrays have 8
 /// places of slack). Deferred slots of band partners (threaded loop) are not its business: the
 /// force loop matches them to the lanes afterwards (PairLoop::fill).
-__attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries& in,
-                                                                   std::size_t n8,
-                                                                   const Lanes& out_lanes,
-                                                                   std::size_t c) {
+__attribute__((TILTDEM_TARGET_V4)) inline std::size_t test8(const Entries& in, std::size_t n8,
+                                                            const Lanes& out_lanes, std::size_t c) {
   const __m512d range = _mm512_set1_pd(in.range), margin = _mm512_set1_pd(in.apart_margin);
   const __m256i base = _mm256_set1_epi32(static_cast<int>(in.base));
   const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
@@ -206,9 +210,9 @@ __attribute__((target("arch=x86-64-v4"))) inline std::size_t test8(const Entries
 
 namespace detail {
 /// The 8 records at p[idx[0..7]] transposed: out[f] holds field f of records 0..7.
-__attribute__((target("arch=x86-64-v4"), always_inline)) inline void load8(const KinR* p,
-                                                                           const std::uint32_t* idx,
-                                                                           V8 (&out)[8]) {
+__attribute__((TILTDEM_TARGET_V4, always_inline)) inline void load8(const KinR* p,
+                                                                    const std::uint32_t* idx,
+                                                                    V8 (&out)[8]) {
   V8 a[8];
   for (int q = 0; q < 8; ++q) a[q] = *reinterpret_cast<const V8*>(&p[idx[q]].vx);
   V8 t[8], u[8];
@@ -240,9 +244,10 @@ struct LaneData {
 
 /// Lane data of lanes [0, c8) (c8 a multiple of 8) from the records of their particles: lane k
 /// has particles base + r[k] and j[k]. The scalar fill's arithmetic, operation for operation.
-__attribute__((target("arch=x86-64-v4"))) inline void lane_data8(
-    const KinR* rec, std::uint32_t base, const std::uint32_t* r, const std::uint32_t* j,
-    std::size_t c8, const LaneData& out) {
+__attribute__((TILTDEM_TARGET_V4)) inline void lane_data8(const KinR* rec, std::uint32_t base,
+                                                          const std::uint32_t* r,
+                                                          const std::uint32_t* j, std::size_t c8,
+                                                          const LaneData& out) {
   for (std::size_t k = 0; k < c8; k += 8) {
     alignas(32) std::uint32_t ii[8];
     for (int q = 0; q < 8; ++q) ii[q] = base + r[k + q];
