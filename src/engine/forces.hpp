@@ -403,8 +403,12 @@ struct PairLoop {
       if constexpr (Parallel) {
         if (with_slots && band[j]) slot = defer_slot[dc++];
       }
-      // One branch, almost never taken: a contact or bridge that ends here.
-      if (__builtin_expect(static_cast<int>(out) & static_cast<int>(f != 0), 0)) {
+      // One branch, almost never taken: a contact or bridge that ends here. (The empty asm keeps
+      // GCC from splitting the `&` into a branch on f != 0 first, which would go both ways at
+      // random: most entries in reach touch, the others have no state.)
+      unsigned ends = static_cast<unsigned>(out) & static_cast<unsigned>(f != 0);
+      asm("" : "+r"(ends));
+      if (__builtin_expect(ends, 0)) {
         flg[e] = 0;  // out of range: contact and any bridge are gone
         hist[e] = Vec3{};
       }
