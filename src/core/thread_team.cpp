@@ -13,17 +13,25 @@ namespace tiltdem {
 
 namespace {
 
-/// Spins until `pred()` holds or spin_us microseconds have passed; returns whether it holds.
+/// Spins until `pred()` holds or spin_us microseconds have passed, then yields the core between
+/// tests until yield_us have passed; returns whether it holds.
 template <class P>
 bool spin_until(P&& pred) {
   using Clock = std::chrono::steady_clock;
-  const auto end = Clock::now() + std::chrono::microseconds(ThreadTeam::spin_us);
+  const auto start = Clock::now();
+  const auto spin_end = start + std::chrono::microseconds(ThreadTeam::spin_us);
   for (;;) {
     for (int k = 0; k < 64; ++k) {
       if (pred()) return true;
       TILTDEM_PAUSE();
     }
-    if (Clock::now() >= end) return pred();
+    if (Clock::now() >= spin_end) break;
+  }
+  const auto yield_end = start + std::chrono::microseconds(ThreadTeam::yield_us);
+  for (;;) {
+    if (pred()) return true;
+    std::this_thread::yield();
+    if (Clock::now() >= yield_end) return pred();
   }
 }
 

@@ -6,8 +6,11 @@
 /// takes the core its partner needs, and a 16 000-sphere step with 2 threads ran 5x *slower*
 /// than with one (measured, docs/performance.md). OMP_WAIT_POLICY=passive cures that but pays a
 /// futex round trip per barrier on an idle machine. Here a waiting thread spins for at most
-/// `spin_us` microseconds, then sleeps on a futex (C++20 atomic wait): fast when the machine is
-/// idle, harmless when it is not.
+/// `spin_us` microseconds, then tests between yields of its core (sched_yield: another thread
+/// that needs the core gets it) until `yield_us`, then sleeps on a futex (C++20 atomic wait):
+/// fast when the machine is idle, harmless when it is not. (A wake-up from the futex took long
+/// enough on a busy virtual machine that a 20 us limit alone cost two threads ~10 %; a longer
+/// plain spin starved a second team sharing the cores. docs/performance.md, "Threads".)
 ///
 /// Jobs must not throw. `run` from inside a job, or from two threads at once, runs the job on
 /// the calling thread alone (same results: every user splits work independently of the team).
@@ -48,6 +51,7 @@ class ThreadTeam {
   ~ThreadTeam();
 
   static constexpr int spin_us = 20;
+  static constexpr int yield_us = 300;
 
  private:
   ThreadTeam() = default;

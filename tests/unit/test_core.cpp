@@ -1,11 +1,16 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <limits>
+#include <thread>
+#include <vector>
 
 #include "core/particles.hpp"
 #include "core/rng.hpp"
+#include "core/thread_team.hpp"
 
 using namespace tiltdem;
 
@@ -82,4 +87,45 @@ TEST(Rng, same_seed_same_stream_and_state_restores) {
   EXPECT_EQ(u, b.uniform());
   EXPECT_GE(u, 0.0);
   EXPECT_LT(u, 1.0);
+}
+
+// Each job index runs exactly once per call, whichever way the workers wait for it: spinning (calls
+// back to back), yielding, or asleep on the futex (a pause longer than ThreadTeam::yield_us).
+TEST(ThreadTeam, every_index_runs_once_after_spin_yield_and_sleep) {
+  ThreadTeam& team = ThreadTeam::shared();
+  const std::chrono::microseconds pauses[] = {std::chrono::microseconds(0),
+                                              std::chrono::microseconds(ThreadTeam::spin_us * 3),
+                                              std::chrono::microseconds(ThreadTeam::yield_us * 4)};
+  for (const auto pause : pauses) {
+    for (int n = 2; n <= 3; ++n) {
+      for (int rep = 0; rep < 20; ++rep) {
+        std::vector<std::atomic<int>> calls(static_cast<std::size_t>(n));
+        team.run(n, [&](int k) { calls[static_cast<std::size_t>(k)].fetch_add(1); });
+        for (int k = 0; k < n; ++k)
+          ASSERT_EQ(calls[static_cast<std::size_t>(k)].load(), 1)
+              << "n " << n << " index " << k << " pause " << pause.count() << " us";
+        std::this_thread::sleep_for(pause);
+      }
+    }
+  }
+}
+
+// A run from inside a job runs its jobs on the calling thread, in order.
+TEST(ThreadTeam, nested_run_is_serial_and_in_order) {
+  ThreadTeam& team = ThreadTeam::shared();
+  std::vector<std::vector<int>> order(2);
+  std::vector<std::thread::id> ids(2);
+  team.run(2, [&](int k) {
+    const auto self = std::this_thread::get_id();
+    bool same = true;
+    team.run(3, [&](int j) {
+      order[static_cast<std::size_t>(k)].push_back(j);
+      same = same && std::this_thread::get_id() == self;
+    });
+    ids[static_cast<std::size_t>(k)] = same ? self : std::thread::id{};
+  });
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(order[static_cast<std::size_t>(k)], (std::vector<int>{0, 1, 2}));
+    EXPECT_NE(ids[static_cast<std::size_t>(k)], std::thread::id{});
+  }
 }
