@@ -13,26 +13,30 @@ namespace tiltdem {
 
 namespace {
 
-/// Spins until `pred()` holds or spin_us microseconds have passed, then yields the core between
-/// tests until yield_us have passed; returns whether it holds.
-template <class P>
-bool spin_until(P&& pred) {
+/// Waits until `pred()` holds: spins (with a pause between tests), then calls `sleep()`, which
+/// returns once `pred()` holds. The spin lasts up to spin_long_us while this thread's recent
+/// waits were short (a core of its own: a futex wake-up would cost more than the spin), and
+/// spin_us once they were long (the cores are shared with other work, and a sleeper, woken
+/// with the scheduler's preference, gets back sooner than a spinner).
+template <class P, class S>
+void await(P&& pred, S&& sleep) {
   using Clock = std::chrono::steady_clock;
+  thread_local double recent_us = 0.0;  // moving average of this thread's waits
   const auto start = Clock::now();
-  const auto spin_end = start + std::chrono::microseconds(ThreadTeam::spin_us);
-  for (;;) {
-    for (int k = 0; k < 64; ++k) {
-      if (pred()) return true;
-      TILTDEM_PAUSE();
+  const int limit =
+      recent_us < ThreadTeam::short_wait_us ? ThreadTeam::spin_long_us : ThreadTeam::spin_us;
+  const auto end = start + std::chrono::microseconds(limit);
+  bool held = false;
+  while (!held) {
+    for (int k = 0; k < 64 && !held; ++k) {
+      held = pred();
+      if (!held) TILTDEM_PAUSE();
     }
-    if (Clock::now() >= spin_end) break;
+    if (!held && Clock::now() >= end) break;
   }
-  const auto yield_end = start + std::chrono::microseconds(ThreadTeam::yield_us);
-  for (;;) {
-    if (pred()) return true;
-    std::this_thread::yield();
-    if (Clock::now() >= yield_end) return pred();
-  }
+  if (!held) sleep();
+  const double us = std::chrono::duration<double, std::micro>(Clock::now() - start).count();
+  recent_us = 0.75 * recent_us + 0.25 * us;
 }
 
 }  // namespace
@@ -62,20 +66,22 @@ void ThreadTeam::dispatch(int n, Job job, void* ctx) {
   epoch_.fetch_add(1, std::memory_order_release);  // publishes job_, ctx_, n_
   epoch_.notify_all();
   job(ctx, 0);
-  if (!spin_until([&] { return pending_.load(std::memory_order_acquire) == 0; })) {
-    for (int left = pending_.load(std::memory_order_acquire); left != 0;
-         left = pending_.load(std::memory_order_acquire))
-      pending_.wait(left, std::memory_order_acquire);
-  }
+  await([&] { return pending_.load(std::memory_order_acquire) == 0; },
+        [&] {
+          for (int left = pending_.load(std::memory_order_acquire); left != 0;
+               left = pending_.load(std::memory_order_acquire))
+            pending_.wait(left, std::memory_order_acquire);
+        });
 }
 
 void ThreadTeam::worker(int index, std::uint32_t seen) {
   for (;;) {
-    if (!spin_until([&] { return epoch_.load(std::memory_order_acquire) != seen; })) {
-      for (std::uint32_t e = epoch_.load(std::memory_order_acquire); e == seen;
-           e = epoch_.load(std::memory_order_acquire))
-        epoch_.wait(e, std::memory_order_acquire);
-    }
+    await([&] { return epoch_.load(std::memory_order_acquire) != seen; },
+          [&] {
+            for (std::uint32_t e = epoch_.load(std::memory_order_acquire); e == seen;
+                 e = epoch_.load(std::memory_order_acquire))
+              epoch_.wait(e, std::memory_order_acquire);
+          });
     seen = epoch_.load(std::memory_order_acquire);
     if (stop_.load()) return;
     if (index < n_) job_(ctx_, index);

@@ -5,12 +5,12 @@
 /// ~10 ms before sleeping. On a shared 2-core machine (other processes running) a spinning thread
 /// takes the core its partner needs, and a 16 000-sphere step with 2 threads ran 5x *slower*
 /// than with one (measured, docs/performance.md). OMP_WAIT_POLICY=passive cures that but pays a
-/// futex round trip per barrier on an idle machine. Here a waiting thread spins for at most
-/// `spin_us` microseconds, then tests between yields of its core (sched_yield: another thread
-/// that needs the core gets it) until `yield_us`, then sleeps on a futex (C++20 atomic wait):
-/// fast when the machine is idle, harmless when it is not. (A wake-up from the futex took long
-/// enough on a busy virtual machine that a 20 us limit alone cost two threads ~10 %; a longer
-/// plain spin starved a second team sharing the cores. docs/performance.md, "Threads".)
+/// futex round trip per barrier on an idle machine. Here a waiting thread spins, then sleeps on
+/// a futex (C++20 atomic wait): it spins up to `spin_long_us` while its recent waits were short
+/// (the cores are its team's: a futex wake-up costs more than the spin, ~10 % of a two-thread
+/// step on a busy virtual machine), and `spin_us` once they were long (the cores are shared: a
+/// long spin there starved a second team, and yielding instead halved the speed beside two
+/// busy processes). docs/performance.md, "Threads".
 ///
 /// Jobs must not throw. `run` from inside a job, or from two threads at once, runs the job on
 /// the calling thread alone (same results: every user splits work independently of the team).
@@ -50,8 +50,9 @@ class ThreadTeam {
   ThreadTeam& operator=(const ThreadTeam&) = delete;
   ~ThreadTeam();
 
-  static constexpr int spin_us = 20;
-  static constexpr int yield_us = 300;
+  static constexpr int spin_us = 20;         // spin before sleeping after long waits
+  static constexpr int spin_long_us = 300;   // ... after short ones
+  static constexpr int short_wait_us = 200;  // recent waits shorter than this on average: short
 
  private:
   ThreadTeam() = default;

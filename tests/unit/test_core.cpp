@@ -90,12 +90,13 @@ TEST(Rng, same_seed_same_stream_and_state_restores) {
 }
 
 // Each job index runs exactly once per call, whichever way the workers wait for it: spinning (calls
-// back to back), yielding, or asleep on the futex (a pause longer than ThreadTeam::yield_us).
-TEST(ThreadTeam, every_index_runs_once_after_spin_yield_and_sleep) {
+// back to back, or a pause shorter than the long spin), or asleep on the futex (pauses longer than
+// ThreadTeam::spin_long_us, which then also make the spins short).
+TEST(ThreadTeam, every_index_runs_once_after_spins_and_sleeps) {
   ThreadTeam& team = ThreadTeam::shared();
-  const std::chrono::microseconds pauses[] = {std::chrono::microseconds(0),
-                                              std::chrono::microseconds(ThreadTeam::spin_us * 3),
-                                              std::chrono::microseconds(ThreadTeam::yield_us * 4)};
+  const std::chrono::microseconds pauses[] = {
+      std::chrono::microseconds(0), std::chrono::microseconds(ThreadTeam::spin_us * 3),
+      std::chrono::microseconds(ThreadTeam::spin_long_us * 4), std::chrono::microseconds(0)};
   for (const auto pause : pauses) {
     for (int n = 2; n <= 3; ++n) {
       for (int rep = 0; rep < 20; ++rep) {
