@@ -115,18 +115,17 @@ TEST(ThreadTeam, every_index_runs_once_after_spins_and_sleeps) {
 TEST(ThreadTeam, nested_run_is_serial_and_in_order) {
   ThreadTeam& team = ThreadTeam::shared();
   std::vector<std::vector<int>> order(2);
-  std::vector<std::thread::id> ids(2);
+  std::vector<char> on_caller(2, 1);
   team.run(2, [&](int k) {
     const auto self = std::this_thread::get_id();
-    bool same = true;
+    const auto kk = static_cast<std::size_t>(k);
     team.run(3, [&](int j) {
-      order[static_cast<std::size_t>(k)].push_back(j);
-      same = same && std::this_thread::get_id() == self;
+      order[kk].push_back(j);
+      if (std::this_thread::get_id() != self) on_caller[kk] = 0;
     });
-    ids[static_cast<std::size_t>(k)] = same ? self : std::thread::id{};
   });
-  for (int k = 0; k < 2; ++k) {
-    EXPECT_EQ(order[static_cast<std::size_t>(k)], (std::vector<int>{0, 1, 2}));
-    EXPECT_NE(ids[static_cast<std::size_t>(k)], std::thread::id{});
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(order[k], (std::vector<int>{0, 1, 2})) << "outer job " << k;
+    EXPECT_TRUE(on_caller[k]) << "outer job " << k;
   }
 }
