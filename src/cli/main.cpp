@@ -188,6 +188,17 @@ int main(int argc, char** argv) {
   bench->add_option("--tilt", bopt.tilt,
                     "tilt gravity by this angle [deg] during the timed steps (motion, rebuilds)");
 
+  std::string events_dir, events_out;
+  auto* events = app.add_subcommand(
+      "events",
+      "detect the avalanches and precursors of a run again from its timeseries.csv, e.g. with "
+      "other measure.* thresholds; writes events.csv's table (docs/measurements.md)");
+  events->add_option("dir", events_dir, "run directory (holds config.toml and timeseries.csv)")
+      ->required();
+  events->add_option("--set", sets, "override a threshold: measure.key=value (repeatable)");
+  events->add_option("-o,--output", events_out, "write the table to this file")
+      ->default_str("standard output");
+
   std::string export_out;
   auto* exp = app.add_subcommand("export", "export a packing to other programs");
   bool to_lammps = false;
@@ -271,6 +282,33 @@ int main(int argc, char** argv) {
         std::printf(", %llu bridges", static_cast<unsigned long long>(r.bridges));
       std::printf("\n  peak RSS %.1f MB, %.0f bytes per particle\n", r.peak_rss_bytes / 1e6,
                   r.peak_rss_bytes / static_cast<double>(r.n));
+      return 0;
+    }
+    if (*events) {
+      const std::filesystem::path dir = events_dir, cfg_file = dir / "config.toml";
+      if (!std::filesystem::is_regular_file(cfg_file))
+        throw FileError(cfg_file, "not found",
+                        "give a run directory of `tiltdem run` or `tiltdem tilt` (it holds the "
+                        "resolved config.toml and timeseries.csv)");
+      const Config cfg = load_config(cfg_file.string(), sets);
+      if (cfg.num("tilt.rest_time") > 0)
+        log_line(
+            "warning: tilt.rest_time > 0: the run rested after each avalanche its own thresholds "
+            "found; other thresholds see the same trajectory, rests included");
+      const EventResult ev =
+          detect_events(read_event_samples(dir / "timeseries.csv"), detector_config(cfg));
+      const std::string table = events_csv(ev);
+      if (events_out.empty())
+        std::fputs(table.c_str(), stdout);
+      else
+        write_file_atomic(events_out, table);
+      for (const Avalanche& a : ev.avalanches)
+        log_line(fmt::format("avalanche {}: onset at alpha = {:.2f} deg, theta_m = {:.2f} deg, {}",
+                             a.index + 1, a.alpha_onset, a.theta_m,
+                             a.finished ? fmt::format("theta_r = {:.2f} deg", a.theta_r)
+                                        : std::string("still flowing at the last sample")));
+      log_line(
+          fmt::format("{} avalanches, {} precursors", ev.avalanches.size(), ev.precursors.size()));
       return 0;
     }
     if (*exp) {

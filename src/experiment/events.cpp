@@ -1,6 +1,7 @@
 #include "experiment/events.hpp"
 
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 namespace tiltdem {
@@ -282,6 +283,30 @@ AvalancheDetector AvalancheDetector::from_values(const DetectorConfig& config,
   for (Precursor& p : st.precursors) visit_precursor(p, r);
   if (r.pos != values.size()) throw std::invalid_argument("AvalancheDetector: trailing values");
   return d;
+}
+
+EventResult detect_events(std::span<const EventSample> samples, const DetectorConfig& config) {
+  AvalancheDetector d(config);
+  for (const EventSample& s : samples) d.push(s);
+  return d.finalize();
+}
+
+std::string events_csv(const EventResult& ev) {
+  std::ostringstream s;
+  s.precision(10);
+  s << "type,index,finished,t_start_s,alpha_start_deg,theta_start_deg,t_end_s,alpha_end_deg,"
+       "theta_end_deg,duration_s,theta_m_deg,theta_r_deg,delta_theta_deg,n_moved,n_ejected,"
+       "peak_fast\n";
+  for (const Avalanche& a : ev.avalanches)
+    s << "avalanche," << a.index << ',' << a.finished << ',' << a.t_onset << ',' << a.alpha_onset
+      << ',' << a.theta_m << ',' << a.t_stop << ',' << a.alpha_stop << ',' << a.theta_r << ','
+      << a.duration << ',' << a.theta_m << ',' << a.theta_r << ',' << a.delta_theta << ','
+      << a.n_moved << ',' << a.n_ejected << ',' << a.peak_fast << '\n';
+  for (const Precursor& p : ev.precursors)
+    s << "precursor," << p.index << ',' << p.finished << ',' << p.t_start << ',' << p.alpha_start
+      << ',' << p.theta_s_start << ',' << p.t_end << ',' << p.alpha_end << ',' << p.theta_s_end
+      << ',' << (p.t_end - p.t_start) << ",,,,,," << p.peak_count << '\n';
+  return s.str();
 }
 
 }  // namespace tiltdem

@@ -5,6 +5,7 @@
 // Definitions, defaults and the sign of dβ/dα are documented in docs/measurements.md.
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace tiltdem {
@@ -135,5 +136,13 @@ class AvalancheDetector {
   DetectorConfig config_;
   DetectorState state_;
 };
+
+/// The events of these samples (a detector fed them in order, then finalized): what a run that
+/// measured them found, or, with other thresholds, what it would have found (`tiltdem events`).
+/// Throws std::invalid_argument where t does not increase.
+EventResult detect_events(std::span<const EventSample> samples, const DetectorConfig& config);
+
+/// events.csv (docs/formats.md): the avalanches, then the precursors, one row each.
+std::string events_csv(const EventResult& ev);
 
 }  // namespace tiltdem

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -347,19 +348,14 @@ class Experiment {
       : cfg_(cfg), opt_(opt), model_(build_model(cfg)) {
     sys_ = make_system(model_, cfg);
     sys_.threads = std::max(1, opt.threads);
-    const double v1 = cfg.num("measure.v1");
-    det_cfg_ = DetectorConfig::from_v1(v1, cfg.num("measure.stop_duration"));
-    det_cfg_.v_on = cfg.num("measure.onset_velocity_factor") * v1;
-    det_cfg_.v_off = cfg.num("measure.stop_velocity_factor") * v1;
-    det_cfg_.dbeta_on = cfg.num("measure.onset_slope_rate");
-    det_cfg_.precursor_fraction = cfg.num("measure.precursor_fraction");
+    det_cfg_ = detector_config(cfg);
     detector_ = AvalancheDetector(det_cfg_);
     surf_.bin_width = cfg.num("measure.slope_bin_width");
     surf_.column_width = cfg.num("measure.slope_bin_width");
     surf_.wall_exclusion = cfg.num("measure.wall_exclusion");
     surf_.depth = cfg.num("measure.surface_depth");
     const Units& u = model_.units;
-    obs_.v1 = v1 / u.velocity();
+    obs_.v1 = cfg.num("measure.v1") / u.velocity();
     obs_.move_distance = cfg.num("measure.move_threshold") * model_.d_mean / u.length;
     obs_.gravity = model_.g_reduced;
     obs_.mean_radius = model_.r_mean;
@@ -906,23 +902,7 @@ void Experiment::write_outputs(bool final) {
     write_file_atomic((dir() / "timeseries.csv").string(), s.str());
   }
   const EventResult ev = detector_.finalize();
-  {
-    std::ostringstream s;
-    s.precision(10);
-    s << "type,index,finished,t_start_s,alpha_start_deg,theta_start_deg,t_end_s,alpha_end_deg,"
-         "theta_end_deg,duration_s,theta_m_deg,theta_r_deg,delta_theta_deg,n_moved,n_ejected,"
-         "peak_fast\n";
-    for (const Avalanche& a : ev.avalanches)
-      s << "avalanche," << a.index << ',' << a.finished << ',' << a.t_onset << ',' << a.alpha_onset
-        << ',' << a.theta_m << ',' << a.t_stop << ',' << a.alpha_stop << ',' << a.theta_r << ','
-        << a.duration << ',' << a.theta_m << ',' << a.theta_r << ',' << a.delta_theta << ','
-        << a.n_moved << ',' << a.n_ejected << ',' << a.peak_fast << '\n';
-    for (const Precursor& p : ev.precursors)
-      s << "precursor," << p.index << ',' << p.finished << ',' << p.t_start << ',' << p.alpha_start
-        << ',' << p.theta_s_start << ',' << p.t_end << ',' << p.alpha_end << ',' << p.theta_s_end
-        << ',' << (p.t_end - p.t_start) << ",,,,,," << p.peak_count << '\n';
-    write_file_atomic((dir() / "events.csv").string(), s.str());
-  }
+  write_file_atomic((dir() / "events.csv").string(), events_csv(ev));
   if (leaving_) {
     std::ostringstream s;
     s.precision(10);
@@ -993,6 +973,79 @@ void Experiment::write_outputs(bool final) {
 }
 
 }  // namespace
+
+DetectorConfig detector_config(const Config& cfg) {
+  const double v1 = cfg.num("measure.v1");
+  DetectorConfig d = DetectorConfig::from_v1(v1, cfg.num("measure.stop_duration"));
+  d.v_on = cfg.num("measure.onset_velocity_factor") * v1;
+  d.v_off = cfg.num("measure.stop_velocity_factor") * v1;
+  d.dbeta_on = cfg.num("measure.onset_slope_rate");
+  d.precursor_fraction = cfg.num("measure.precursor_fraction");
+  return d;
+}
+
+std::vector<EventSample> read_event_samples(const std::filesystem::path& timeseries) {
+  std::ifstream in(timeseries);
+  if (!in)
+    throw FileError(timeseries, "cannot be read",
+                    "give a run directory of `tiltdem run` or `tiltdem tilt` (it holds "
+                    "timeseries.csv once the tilt has begun)");
+  const auto split = [](const std::string& line) {
+    std::vector<std::string> f;
+    std::size_t a = 0;
+    for (std::size_t b; (b = line.find(',', a)) != std::string::npos; a = b + 1)
+      f.push_back(line.substr(a, b - a));
+    f.push_back(line.substr(a));
+    return f;
+  };
+  const char* damaged = "the file is truncated or damaged: restore it, or run the experiment again";
+  std::string line;
+  std::getline(in, line);
+  const std::vector<std::string> head = split(line);
+  const auto column = [&](const char* name) {
+    const auto it = std::find(head.begin(), head.end(), name);
+    if (it == head.end())
+      throw FileError(timeseries, fmt::format("no column '{}' in the header line", name),
+                      "it is not a tiltdem time series, or its first line is damaged");
+    return static_cast<std::size_t>(it - head.begin());
+  };
+  const std::size_t c_t = column("t_s"), c_alpha = column("alpha_deg"),
+                    c_theta = column("theta_s_deg"), c_speed = column("mean_speed_m_s"),
+                    c_db = column("dbeta_dalpha"), c_moved = column("n_moved"),
+                    c_ejected = column("n_ejected"), c_fast = column("n_fast"),
+                    c_surface = column("n_surface");
+  std::vector<EventSample> out;
+  for (std::size_t no = 2; std::getline(in, line); ++no) {
+    if (line.empty()) continue;
+    const std::vector<std::string> f = split(line);
+    if (f.size() != head.size())
+      throw FileError(
+          timeseries,
+          fmt::format("line {}: {} fields, the header has {}", no, f.size(), head.size()), damaged);
+    const auto num = [&](std::size_t c) {
+      const char* s = f[c].c_str();
+      char* end = nullptr;
+      const double v = std::strtod(s, &end);
+      if (f[c].empty() || *end != '\0')
+        throw FileError(
+            timeseries,
+            fmt::format("line {}, column '{}': '{}' is not a number", no, head[c], f[c]), damaged);
+      return v;
+    };
+    const auto count = [&](std::size_t c) { return static_cast<std::int64_t>(num(c)); };
+    EventSample s;
+    s.t = num(c_t), s.alpha = num(c_alpha), s.theta_s = num(c_theta);
+    s.mean_speed = num(c_speed), s.dbeta_dalpha = num(c_db);
+    s.n_moved = count(c_moved), s.n_ejected = count(c_ejected), s.n_fast = count(c_fast);
+    s.n_surface = count(c_surface);
+    if (std::isnan(s.theta_s)) continue;  // no surface fit: the run did not feed the detector
+    if (!out.empty() && !(s.t > out.back().t))
+      throw FileError(timeseries, fmt::format("line {}: t_s = {} does not increase", no, s.t),
+                      damaged);
+    out.push_back(s);
+  }
+  return out;
+}
 
 std::size_t remove_ejected(System& sys, double lx, double t, double alpha,
                            std::vector<double>& ejected) {

@@ -3,6 +3,7 @@
 /// with measurements, event detection, snapshots, checkpoints and output files. Only this layer
 /// knows about tilting; the engine only sees a gravity vector per step.
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <string>
@@ -88,5 +89,14 @@ std::size_t remove_ejected(System& sys, double lx, double t, double alpha,
 
 /// Loads a packing file into a System built for `model` (units converted if they differ).
 void load_packing(const std::string& path, const Model& model, System& sys);
+
+/// The avalanche detector's thresholds from the measure.* keys (PHYSICS §8.4–8.5).
+DetectorConfig detector_config(const Config& cfg);
+
+/// The detector's samples from a run's timeseries.csv (columns found by their header names), as
+/// the run fed them: rows without a surface fit (theta_s = nan) are left out. The file holds 10
+/// significant digits, so events detected from it match the run's to about 1e-9 (same samples).
+/// Throws FileError naming the file, line and column when it is missing or damaged.
+std::vector<EventSample> read_event_samples(const std::filesystem::path& timeseries);
 
 }  // namespace tiltdem

@@ -62,7 +62,8 @@ TEST(Help, every_subcommand_prints_its_usage_and_exits_0) {
                                               {"config", "show"},
                                               {"presets"},
                                               {"bench"},
-                                              {"export"}}) {
+                                              {"export"},
+                                              {"events"}}) {
     std::vector<std::string> args = cmd;
     args.push_back("--help");
     const ProcessResult r = run_tiltdem(args);
@@ -444,6 +445,79 @@ TEST(PackingFile, checkpoint_is_not_a_packing_and_the_box_must_fit) {
       run_tiltdem(quick({"tilt", kConfig, "--packing", good.string(), "-o", (dir / "s").string()}));
   EXPECT_EQ(ok.exit_code, 0) << ok.describe();
   EXPECT_TRUE(file_exists_nonempty(dir / "s" / "summary.json"));
+}
+
+// ---- events detected again (`tiltdem events`) -------------------------------------------------
+
+/// A run directory with e2e.toml's resolved configuration and this timeseries.csv.
+fs::path run_dir_with(const ScratchDir& dir, const std::string& name, const std::string& series) {
+  const fs::path d = dir / name;
+  fs::create_directories(d);
+  const ProcessResult cfg = run_tiltdem({"config", "show", kConfig, "--toml"});
+  EXPECT_EQ(cfg.exit_code, 0) << cfg.describe();
+  write_file(d / "config.toml", cfg.out);
+  write_file(d / "timeseries.csv", series);
+  return d;
+}
+
+TEST(Events, columns_are_found_by_name_and_rows_without_a_surface_fit_are_left_out) {
+  ScratchDir dir("events-good");
+  // Columns in another order than tiltdem writes them, one extra; an onset at t = 0.02 s (mean
+  // speed 2 mm/s > 10 v1, d(beta)/d(alpha) = 1 > 0.5), quiet from t = 0.03 s for 0.22 s >= 0.2 s.
+  // The row at t = 0.01 s has no surface fit (theta_s = nan): fed to the detector, its speed and
+  // slope rate would start the avalanche there.
+  const fs::path d = run_dir_with(dir, "run",
+                                  "n_surface,extra,n_fast,t_s,theta_s_deg,alpha_deg,"
+                                  "mean_speed_m_s,dbeta_dalpha,n_moved,n_ejected\n"
+                                  "100,7,0,0.00,20.0,20.00,0.0,0.0,0,0\n"
+                                  "100,7,90,0.01,nan,20.02,5e-3,1.0,0,0\n"
+                                  "100,7,90,0.02,20.0,20.04,2e-3,1.0,50,0\n"
+                                  "100,7,0,0.03,19.0,20.06,1e-5,2.0,60,1\n"
+                                  "100,7,0,0.25,19.4,20.50,1e-5,0.0,60,1\n");
+  const ProcessResult r = run_tiltdem({"events", d.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.describe();
+  EXPECT_CONTAINS(r.err, "1 avalanches");
+  EXPECT_CONTAINS(r.err, "onset at alpha = 20.04 deg, theta_m = 20.00 deg, theta_r = 19.00 deg");
+  EXPECT_CONTAINS(r.out, "avalanche,0,1,0.02,20.04,20,0.03,20.06,19,");
+}
+
+TEST(Events, missing_or_damaged_run_files_are_refused_by_name) {
+  ScratchDir dir("events-bad");
+  ProcessResult r = run_tiltdem({"events", (dir / "nothing").string()});
+  EXPECT_EQ(r.exit_code, 2) << r.describe();
+  EXPECT_CONTAINS(r.err, "config.toml': not found");
+  EXPECT_CONTAINS(r.err, "give a run directory");
+
+  const std::string head =
+      "t_s,alpha_deg,theta_s_deg,mean_speed_m_s,dbeta_dalpha,n_moved,n_ejected,n_fast,n_surface\n";
+  const std::string row = "0.01,20,20,0,0,0,0,0,100\n";
+  const struct {
+    const char* name;
+    std::string series;
+    const char* message;
+  } cases[] = {
+      {"no-column", "t_s,alpha_deg\n0,20\n", "no column 'theta_s_deg' in the header line"},
+      {"short-row", head + row + "0.02,20\n", "line 3: 2 fields, the header has 9"},
+      {"bad-number", head + row + "0.02,20,20,fast,0,0,0,0,100\n",
+       "line 3, column 'mean_speed_m_s': 'fast' is not a number"},
+      {"time-back", head + row + "0.005,20,20,0,0,0,0,0,100\n",
+       "line 3: t_s = 0.005 does not increase"},
+  };
+  for (const auto& c : cases) {
+    const fs::path d = run_dir_with(dir, c.name, c.series);
+    r = run_tiltdem({"events", d.string()});
+    EXPECT_EQ(r.exit_code, 2) << c.name << "\n" << r.describe();
+    EXPECT_CONTAINS(r.err, (d / "timeseries.csv").string());
+    EXPECT_CONTAINS(r.err, c.message);
+  }
+  const fs::path d = run_dir_with(dir, "unknown-key", head + row);
+  r = run_tiltdem({"events", d.string(), "--set", "measure.onset_speed=1"});
+  EXPECT_EQ(r.exit_code, 2) << r.describe();
+  EXPECT_CONTAINS(r.err, "measure.onset_speed");
+  fs::remove(d / "timeseries.csv");
+  r = run_tiltdem({"events", d.string()});
+  EXPECT_EQ(r.exit_code, 2) << r.describe();
+  EXPECT_CONTAINS(r.err, "timeseries.csv': cannot be read");
 }
 
 // ---- LAMMPS export --------------------------------------------------------------------------

@@ -231,3 +231,42 @@ TEST(PrepareTilt, one_packing_tilted_twice_gives_the_same_complete_run) {
   }
   expect_same_results(dir / "t1", dir / "t2");
 }
+
+// `tiltdem events`: the detector run again over the time series. With the run's own thresholds it
+// finds the run's events (events.csv) at the same samples — the same counts and indices, the
+// values to the file's 10 digits; a stricter onset threshold finds no avalanche, where the run
+// found one.
+TEST(Events, detecting_a_run_again_finds_its_events_and_other_thresholds_change_them) {
+  ScratchDir dir("events");
+  const fs::path out = dir / "out";
+  ASSERT_EQ(run_tiltdem({"run", kConfig, "-o", out.string()}).exit_code, 0);
+  const auto run_rows = lines_of(read_file(out / "events.csv"));
+  ASSERT_GE(run_rows.size(), 3u);
+  ASSERT_EQ(run_rows[1].rfind("avalanche,0,", 0), 0u) << "the test needs an avalanche";
+
+  const ProcessResult again = run_tiltdem({"events", out.string()});
+  ASSERT_EQ(again.exit_code, 0) << again.describe();
+  EXPECT_CONTAINS(again.err, "1 avalanches");
+  const auto rows = lines_of(again.out);
+  ASSERT_EQ(rows.size(), run_rows.size()) << again.out;
+  EXPECT_EQ(rows[0], run_rows[0]);
+  for (std::size_t k = 1; k < rows.size(); ++k) {
+    const auto a = split(rows[k], ','), b = split(run_rows[k], ',');
+    ASSERT_EQ(a.size(), b.size()) << rows[k];
+    for (std::size_t c = 0; c < a.size(); ++c) {
+      if (c < 3 || c >= 13 || a[c].empty() || b[c].empty())
+        EXPECT_EQ(a[c], b[c]) << "row " << k << ", column " << c;  // type, counts, empty fields
+      else
+        EXPECT_NEAR(std::stod(a[c]), std::stod(b[c]), 1e-8) << "row " << k << ", column " << c;
+    }
+  }
+
+  const fs::path strict = dir / "strict.csv";
+  const ProcessResult r = run_tiltdem({"events", out.string(), "--set",
+                                       "measure.onset_velocity_factor=1e6", "-o", strict.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.describe();
+  EXPECT_CONTAINS(r.err, "0 avalanches");
+  const std::string table = read_file(strict);
+  EXPECT_EQ(table.find("avalanche,"), std::string::npos) << table;
+  EXPECT_NE(table.find("precursor,0,"), std::string::npos) << table;
+}
