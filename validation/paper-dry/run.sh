@@ -16,6 +16,8 @@
 #   validation/paper-dry/run.sh table        the committed seeds' first avalanche (theta_m,
 #                                            theta_r) and their mean, as a Markdown table for
 #                                            docs/validation.md
+#   validation/paper-dry/run.sh table F      the same with the events detected again at onset
+#                                            speed F v1 (`tiltdem events`, default F = 10)
 #
 # THREADS (default 1) sets the threads of each started seed: a lone seed on a 2-core machine runs
 # ~1.9x faster with THREADS=2, and the results do not depend on the thread count.
@@ -75,7 +77,7 @@ save() {
     [ -f "$d/checkpoints/checkpoint.h5" ] || continue
     mkdir -p "$here/$k"
     cp "$d/checkpoints/checkpoint.h5" "$here/$k/checkpoint.h5"
-    for f in log.txt summary.json events.csv timeseries.csv; do
+    for f in log.txt summary.json events.csv timeseries.csv config.toml; do
       [ -f "$d/$f" ] && cp "$d/$f" "$here/$k/$f"
     done
     echo "saved $k"
@@ -97,23 +99,36 @@ status() {
 }
 
 table() {
-  /usr/bin/python3 - "$here" <<'PY'
-import json, pathlib, statistics, sys
+  /usr/bin/python3 - "$here" "$exe" "${1:-}" <<'PY'
+import csv, io, json, pathlib, statistics, subprocess, sys
+here, exe, factor = pathlib.Path(sys.argv[1]), sys.argv[2], sys.argv[3]
 rows, tm, tr = [], [], []
-for d in sorted(pathlib.Path(sys.argv[1]).glob("seed*")):
+for d in sorted(here.glob("seed*")):
     f = d / "summary.json"
     if not f.exists():
         continue
     s = json.loads(f.read_text())
-    av = s["avalanches"]
+    if factor:  # the events again with another onset speed (tiltdem events, docs/measurements.md)
+        out = subprocess.run([exe, "events", str(d), "--set",
+                              "measure.onset_velocity_factor=" + factor],
+                             check=True, capture_output=True, text=True).stdout
+        ev = [r for r in csv.DictReader(io.StringIO(out)) if r["type"] == "avalanche"]
+        av = [{"finished": r["finished"] == "1", "theta_m_deg": float(r["theta_m_deg"]),
+               "theta_r_deg": float(r["theta_r_deg"]), "delta_theta_deg": float(r["delta_theta_deg"]),
+               "alpha_onset_deg": float(r["alpha_start_deg"])} for r in ev]
+        n_prec = sum(1 for r in csv.DictReader(io.StringIO(out)) if r["type"] == "precursor")
+    else:
+        av, n_prec = s["avalanches"], s["n_precursors"]
     a = av[0] if av else None
     if a and a["finished"]:
         tm.append(a["theta_m_deg"]); tr.append(a["theta_r_deg"])
     cell = lambda k: "%.2f" % a[k] if a and a.get(k) is not None else "-"
     rows.append("| %s | %s | %s | %s | %s | %s | %d | %d | %.2f |" % (
         s["seed"], "yes" if s["complete"] else "no", cell("theta_m_deg"), cell("theta_r_deg"),
-        cell("delta_theta_deg"), cell("alpha_onset_deg"), s["n_avalanches"], s["n_precursors"],
+        cell("delta_theta_deg"), cell("alpha_onset_deg"), len(av), n_prec,
         s["final_alpha_deg"]))
+if factor:
+    print("onset at mean speed > %s v1 (measure.onset_velocity_factor = %s):\n" % (factor, factor))
 print("| seed | run complete | θ_m [°] | θ_r [°] | Δθ [°] | α at onset [°] | avalanches | precursors | α reached [°] |")
 print("|---|---|---|---|---|---|---|---|---|")
 print("\n".join(rows))
@@ -128,6 +143,6 @@ case "${1:-}" in
   stop) shift; stop "$@" ;;
   save) save ;;
   status) status ;;
-  table) table ;;
+  table) shift; table "$@" ;;
   *) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac
