@@ -1032,7 +1032,14 @@ std::vector<EventSample> read_event_samples(const std::filesystem::path& timeser
             fmt::format("line {}, column '{}': '{}' is not a number", no, head[c], f[c]), damaged);
       return v;
     };
-    const auto count = [&](std::size_t c) { return static_cast<std::int64_t>(num(c)); };
+    const auto count = [&](std::size_t c) {
+      const double v = num(c);
+      if (!(v >= 0 && v <= 9.0e15 && v == std::floor(v)))  // (a cast of nan would be undefined)
+        throw FileError(timeseries,
+                        fmt::format("line {}, column '{}': '{}' is not a count", no, head[c], f[c]),
+                        damaged);
+      return static_cast<std::int64_t>(v);
+    };
     EventSample s;
     s.t = num(c_t), s.alpha = num(c_alpha), s.theta_s = num(c_theta);
     s.mean_speed = num(c_speed), s.dbeta_dalpha = num(c_db);

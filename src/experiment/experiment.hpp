@@ -95,7 +95,7 @@ DetectorConfig detector_config(const Config& cfg);
 
 /// The detector's samples from a run's timeseries.csv (columns found by their header names), as
 /// the run fed them: rows without a surface fit (theta_s = nan) are left out. The file holds 10
-/// significant digits, so events detected from it match the run's to about 1e-9 (same samples).
+/// significant digits, so events detected from it match the run's to about 1e-8 (same samples).
 /// Throws FileError naming the file, line and column when it is missing or damaged.
 std::vector<EventSample> read_event_samples(const std::filesystem::path& timeseries);
 

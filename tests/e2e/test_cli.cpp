@@ -500,6 +500,8 @@ TEST(Events, missing_or_damaged_run_files_are_refused_by_name) {
       {"short-row", head + row + "0.02,20\n", "line 3: 2 fields, the header has 9"},
       {"bad-number", head + row + "0.02,20,20,fast,0,0,0,0,100\n",
        "line 3, column 'mean_speed_m_s': 'fast' is not a number"},
+      {"nan-count", head + row + "0.02,20,20,0,0,0,0,nan,100\n",
+       "line 3, column 'n_fast': 'nan' is not a count"},
       {"time-back", head + row + "0.005,20,20,0,0,0,0,0,100\n",
        "line 3: t_s = 0.005 does not increase"},
   };

@@ -112,11 +112,11 @@ for d in sorted(here.glob("seed*")):
         out = subprocess.run([exe, "events", str(d), "--set",
                               "measure.onset_velocity_factor=" + factor],
                              check=True, capture_output=True, text=True).stdout
-        ev = [r for r in csv.DictReader(io.StringIO(out)) if r["type"] == "avalanche"]
+        ev = list(csv.DictReader(io.StringIO(out)))
         av = [{"finished": r["finished"] == "1", "theta_m_deg": float(r["theta_m_deg"]),
                "theta_r_deg": float(r["theta_r_deg"]), "delta_theta_deg": float(r["delta_theta_deg"]),
-               "alpha_onset_deg": float(r["alpha_start_deg"])} for r in ev]
-        n_prec = sum(1 for r in csv.DictReader(io.StringIO(out)) if r["type"] == "precursor")
+               "alpha_onset_deg": float(r["alpha_start_deg"])} for r in ev if r["type"] == "avalanche"]
+        n_prec = len(ev) - len(av)
     else:
         av, n_prec = s["avalanches"], s["n_precursors"]
     a = av[0] if av else None
