@@ -49,9 +49,12 @@ file(GLOB_RECURSE TILTDEM_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER TILTDEM_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/.*")
 add_library(tiltdem_lib STATIC ${TILTDEM_LIB_SOURCES})
 # SIMD pair-law kernels: lane-wise sqrt must compile to one vector instruction (it is correctly
-# rounded either way); vector types only cross always-inline helpers (docs/performance.md).
-set_source_files_properties(src/contact/batch_laws.cpp PROPERTIES
-                            COMPILE_OPTIONS "-fno-math-errno;-Wno-psabi")
+# rounded either way); vector types only cross always-inline helpers; the pre-allocation
+# scheduling pass interleaves the kernel's unrolled groups (reordering only: the same values;
+# docs/performance.md).
+set_source_files_properties(
+  src/contact/batch_laws.cpp PROPERTIES
+  COMPILE_OPTIONS "-fno-math-errno;-Wno-psabi;-fschedule-insns;-fsched-pressure")
 target_include_directories(tiltdem_lib PUBLIC src ${HDF5_INCLUDE_DIRS})
 target_link_libraries(tiltdem_lib PUBLIC fmt::fmt tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json ${HDF5_C_LIBRARIES}
                       PRIVATE tiltdem_warnings)

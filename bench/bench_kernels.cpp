@@ -5,6 +5,7 @@
 //   build/bench_bench_kernels
 #include <benchmark/benchmark.h>
 
+#include <cstring>
 #include <memory>
 #include <random>
 
@@ -15,11 +16,13 @@ using namespace tiltdem::batch;
 
 namespace {
 
-/// Touching pairs (overlap up to 1e-3 D), small relative motion, a spring in the tangent plane.
+/// Touching pairs (overlap up to 1e-3 D), small relative motion, a spring in the old tangent
+/// plane (x) of a normal turned slightly away from x, as in a moving pile, so that the law rotates
+/// it (the springs are put back before every evaluation: the law writes them rotated).
 void fill(PairBatch& b, std::mt19937& g, bool bridged) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (std::size_t k = 0; k < PairBatch::capacity; ++k) {
-    b.dx[k] = 1.0 - 5e-4 * (1.0 + u(g)), b.dy[k] = 0.0, b.dz[k] = 0.0;
+    b.dx[k] = 1.0 - 5e-4 * (1.0 + u(g)), b.dy[k] = 1e-4 * u(g), b.dz[k] = 1e-4 * u(g);
     b.ri[k] = b.rj[k] = 0.5, b.mi[k] = b.mj[k] = 1.0;
     b.dvx[k] = 1e-4 * u(g), b.dvy[k] = 1e-4 * u(g), b.dvz[k] = 1e-4 * u(g);
     b.wsx[k] = 1e-4 * u(g), b.wsy[k] = 1e-4 * u(g), b.wsz[k] = 1e-4 * u(g);
@@ -44,7 +47,12 @@ void BM_PairKernel(benchmark::State& state) {
   auto b = std::make_unique<PairBatch>();
   const LawParams p = params();
   fill(*b, g, Capillary);
+  const PairBatch spring = *b;
+  constexpr std::size_t bytes = sizeof b->xix;
   for (auto _ : state) {
+    std::memcpy(b->xix, spring.xix, bytes);
+    std::memcpy(b->xiy, spring.xiy, bytes);
+    std::memcpy(b->xiz, spring.xiz, bytes);
     evaluate<K>(p, *b, PairBatch::capacity);
     benchmark::DoNotOptimize(b->fx);
   }

@@ -3,7 +3,7 @@
 # dt, skin and walls (SPEC §7). See docs/lammps.md.
 #
 #   bench/compare_lammps.sh [--n 16000] [--steps 2000] [--threads 1] [--repeat 3] [--dir DIR]
-#                           [--model dry|capillary] [--packing-cache FILE]
+#                           [--model dry|capillary] [--packing-cache FILE] [--tile K]
 #                           [--tiltdem build/tiltdem] [--lmp lmp] [--lammps-only]
 #
 # tiltdem writes the packing it benchmarks (DIR/packing.data) and the LAMMPS lines of its contact
@@ -15,6 +15,9 @@
 # --model is the tiltdem side's contact model (LAMMPS always runs the dry law: it has no
 # capillary law). --packing-cache FILE is passed to tiltdem bench (reuses a settled packing;
 # default DIR/bench-packing.h5, so that later rounds reuse the first round's packing).
+# --tile K builds the N spheres from K x K copies of a settled N/K^2 packing (tiltdem bench
+# --tile; the cache holds that one), e.g. --n 1024000 --tile 8 for 10^6 spheres; LAMMPS gets the
+# tiled packing. bench/compare_matrix.sh runs every case of SPEC §7 and prints one table.
 # --lammps-only reuses DIR/packing.data and DIR/in.contact (and DIR/tiltdem.log if present)
 # without running tiltdem. Builds nothing.
 set -euo pipefail
@@ -29,13 +32,14 @@ lmp=${LMP:-lmp}
 lammps_only=0
 model=dry
 cache=""
+tile=1
 
 die() {
   echo "compare_lammps: $*" >&2
   exit 1
 }
 usage() {
-  sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'
   exit "${1:-0}"
 }
 need_value() {
@@ -53,13 +57,14 @@ while [ $# -gt 0 ]; do
     --lmp) need_value "$@"; lmp=$2; shift 2 ;;
     --model) need_value "$@"; model=$2; shift 2 ;;
     --packing-cache) need_value "$@"; cache=$2; shift 2 ;;
+    --tile) need_value "$@"; tile=$2; shift 2 ;;
     --lammps-only) lammps_only=1; shift ;;
     -h | --help) usage 0 ;;
     *) echo "compare_lammps: unknown argument '$1'" >&2; usage 2 ;;
   esac
 done
 case "$model" in dry | capillary) ;; *) die "--model must be dry or capillary, got '$model'" ;; esac
-for v in n steps threads repeat; do
+for v in n steps threads repeat tile; do
   [[ ${!v} =~ ^[1-9][0-9]*$ ]] || die "--$v must be a positive integer, got '${!v}'"
 done
 
@@ -124,9 +129,9 @@ run_tiltdem() {
   local extra=(--packing-cache "$cache")
   [ "$round" -gt 1 ] || extra+=(--export-lammps "$dir")
   echo "compare_lammps: round $round: tiltdem bench --n $n --steps $steps --threads $threads" \
-    "--model $model --packing-cache $cache" >&2
+    "--model $model --tile $tile --packing-cache $cache" >&2
   if ! "$tiltdem" bench --n "$n" --steps "$steps" --threads "$threads" --model "$model" \
-    "${extra[@]}" >"$dir/tiltdem.log" 2>&1; then
+    --tile "$tile" "${extra[@]}" >"$dir/tiltdem.log" 2>&1; then
     cat "$dir/tiltdem.log" >&2
     die "tiltdem bench failed (log: $dir/tiltdem.log)"
   fi
@@ -219,6 +224,14 @@ if [ -n "$tiltdem_rate" ]; then
     s = ""
     for (q = 1; q <= k; q++) s = s sprintf(" %.2f", r[q])
     printf "best tiltdem %.4g, best LAMMPS %.4g: %.2f\n", ta, lb, ta / lb
+    for (q = 1; q <= k; q++) { u[q] = a[q]; w[q] = b[q] }
+    for (q = 2; q <= k; q++)
+      for (p = q; p > 1 && u[p - 1] > u[p]; p--) { x = u[p]; u[p] = u[p - 1]; u[p - 1] = x }
+    for (q = 2; q <= k; q++)
+      for (p = q; p > 1 && w[p - 1] > w[p]; p--) { x = w[p]; w[p] = w[p - 1]; w[p - 1] = x }
+    mt = (k % 2) ? u[(k + 1) / 2] : (u[k / 2] + u[k / 2 + 1]) / 2
+    ml = (k % 2) ? w[(k + 1) / 2] : (w[k / 2] + w[k / 2 + 1]) / 2
+    printf "median tiltdem %.4g, median LAMMPS %.4g\n", mt, ml
     printf "ratios per round, sorted:%s\n", s
     printf "ratio tiltdem/LAMMPS: %.2f (median of %d rounds)\n", med, k
   }'

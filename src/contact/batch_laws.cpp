@@ -345,6 +345,13 @@ TILTDEM_AI void lanes(const LawParams& p, B& b, std::size_t k, std::size_t n, Co
 template <int W, class K, class B>
 TILTDEM_AI void run(const LawParams& p, B& b, std::size_t n) {
   Counts<W> cnt{bcm<W>(0), bcm<W>(0), bcm<W>(0), bcm<W>(0), bcm<W>(0), bc<W>(0.0)};
+  // Four groups per iteration, and the file compiled with GCC's first scheduling pass
+  // (-fschedule-insns, CMakeLists.txt): one group is one long chain of dependent operations (a
+  // square root and a division at its head, another pair in the spring's rotation), so the
+  // kernel waits on latencies; interleaving the groups' instructions hides part of them. Kernel
+  // alone (bench_bench_kernels, Zen 2, 4 lanes, 3 interleaved rounds): 12.5-12.7 -> 12.0-12.1 ns
+  // per lane (dry), 13.7-14.0 -> 13.2-13.3 (capillary A).
+#pragma GCC unroll 4
   for (std::size_t k = 0; k < n; k += W) lanes<W, K::kind, K::capillary>(p, b, k, n, cnt);
   for (int q = 0; q < W; ++q) {
     b.touching += static_cast<std::uint64_t>(cnt.t[q]);
