@@ -1,10 +1,23 @@
 #include "engine/force_partition.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstddef>
 
 namespace tiltdem {
+
+namespace {
+std::atomic<bool> packed_switched_off{false};
+}
+
+bool ForcePartition::wants_packed(std::size_t n) {
+  return n <= records_max_particles && !packed_switched_off.load(std::memory_order_relaxed);
+}
+
+void ForcePartition::disable_packed(bool off) {
+  packed_switched_off.store(off, std::memory_order_relaxed);
+}
 
 void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int threads) {
   if (generation == nl.generation() && n == n_particles && requested == threads && !rebalance)

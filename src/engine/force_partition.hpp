@@ -54,6 +54,7 @@ struct ForcePartition {
   // segment instead of six arrays (the scatter's read-modify-writes touch one or two cache
   // lines, not six); folded into fx..tz after the particle's own row. Zero between loops.
   std::vector<RowSum> packed;
+  bool pack_sums = false;  // the loop uses `packed` (set by the force loop from wants_packed)
   /// Largest N that uses the records: they add 96 bytes per particle to write and read every
   /// step (and `packed` 48 bytes), which pays while the particle arrays stay in cache (N = 16 000,
   /// one thread: +16 %) and costs beyond (N = 64 000: -10 % with one thread, -25 % with two;
@@ -64,6 +65,12 @@ struct ForcePartition {
   static bool wants_records(std::size_t n) {
     return n <= records_max_particles && batch_fill::avx512();
   }
+  /// The force loop of n particles sums the partners' shares in `packed`: n <=
+  /// records_max_particles, with or without the records (session 14, Zen 2 without the records:
+  /// two threads +4.5 %, one thread unchanged; docs/performance.md).
+  static bool wants_packed(std::size_t n);
+  /// Tests: the loop without `packed` at any n (the path of large N), process-wide.
+  static void disable_packed(bool off);
 
   /// Recomputes the layout when the list was rebuilt (generation), the particle count or the
   /// thread count changed, or `adapt` asked for it.

@@ -576,7 +576,7 @@ struct PairLoop {
     LaneIndex li;
     for (RowSum& a : li.acc) a = RowSum{};
     const KickArrays ka = kick_arrays(p);
-    RowSum* const packed = part.records ? part.packed.data() : nullptr;
+    RowSum* const packed = part.pack_sums ? part.packed.data() : nullptr;
     FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
     std::uint32_t w = wall0, bc = band0;
     while (cur.i < row1) {
@@ -738,7 +738,8 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
          p.wy.data(), p.wz.data(), p.mass.data(), p.radius.data()},
         0, n, part.posr.data(), part.kinr.data());
   }
-  if (part.records) part.packed.resize(n);  // zero between loops
+  part.pack_sums = batch::BatchOf<Law>::supported && part.wants_packed(n);
+  if (part.pack_sums) part.packed.resize(n);  // zero between loops
   std::vector<detail::ChunkStats> cs(static_cast<std::size_t>(part.chunks));
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};

@@ -208,18 +208,22 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
         static_assert(batch::BatchOf<Law>::supported);
         const PairLaw<typename Law::tangential_type, ScalarOnly> reference{ScalarOnly{}};
         static_assert(!batch::BatchOf<std::remove_cvref_t<decltype(reference)>>::supported);
-        for (const int threads : {1, 2, -1, -2}) {  // negative: without the AVX-512 test
-          batch_fill::disable_avx512(threads < 0);
-          const Evaluated a = forces_with(s, law, std::abs(threads));
-          batch_fill::disable_avx512(false);
-          const Evaluated b = forces_with(s, reference, std::abs(threads));
-          expect_same(a, b, round);
-          ++checked;
-          wall_touching = std::max<std::size_t>(wall_touching, b.st.wall_touching);
-          // entries whose contact ended since the last step (state reset by the range test)
-          for (std::size_t e = 0; e < nl.flags.size(); ++e)
-            ended += nl.flags[e] != 0 && b.sys.neighbors.flags[e] == 0;
-        }
+        // negative: without the AVX-512 test; each with and without the packed partner sums
+        for (const int threads : {1, 2, -1, -2})
+          for (const bool packed : {true, false}) {
+            batch_fill::disable_avx512(threads < 0);
+            ForcePartition::disable_packed(!packed);
+            const Evaluated a = forces_with(s, law, std::abs(threads));
+            batch_fill::disable_avx512(false);
+            ForcePartition::disable_packed(false);
+            const Evaluated b = forces_with(s, reference, std::abs(threads));
+            expect_same(a, b, round);
+            ++checked;
+            wall_touching = std::max<std::size_t>(wall_touching, b.st.wall_touching);
+            // entries whose contact ended since the last step (state reset by the range test)
+            for (std::size_t e = 0; e < nl.flags.size(); ++e)
+              ended += nl.flags[e] != 0 && b.sys.neighbors.flags[e] == 0;
+          }
       }
     });
     // Shake, then move the grains without evaluating forces: the next evaluation finds contacts
@@ -236,7 +240,7 @@ TEST(ForceLoop, batched_loop_is_bitwise_the_scalar_loop) {
       "[measured] longest rows %zu and %zu entries, %zu contacts ended, up to %zu wall contacts, "
       "%zu evaluations compared\n",
       longest_row, middle_row, ended, wall_touching, checked);
-  EXPECT_EQ(checked, 16u);
+  EXPECT_EQ(checked, 32u);
   EXPECT_GT(longest_row, batch::PairBatch::capacity);  // a row cut into batches
   EXPECT_GT(middle_row, 16u);                          // and one longer than 16 entries
   EXPECT_GT(ended, 0u);                                // the reset path ran
