@@ -47,12 +47,12 @@ void BM_PairKernel(benchmark::State& state) {
   auto b = std::make_unique<PairBatch>();
   const LawParams p = params();
   fill(*b, g, Capillary);
-  const PairBatch spring = *b;
+  const auto springs = std::make_unique<PairBatch>(*b);  // (the inputs the law overwrites)
   constexpr std::size_t bytes = sizeof b->xix;
   for (auto _ : state) {
-    std::memcpy(b->xix, spring.xix, bytes);
-    std::memcpy(b->xiy, spring.xiy, bytes);
-    std::memcpy(b->xiz, spring.xiz, bytes);
+    std::memcpy(b->xix, springs->xix, bytes);
+    std::memcpy(b->xiy, springs->xiy, bytes);
+    std::memcpy(b->xiz, springs->xiz, bytes);
     evaluate<K>(p, *b, PairBatch::capacity);
     benchmark::DoNotOptimize(b->fx);
   }

@@ -210,30 +210,24 @@ for ((k = 0; k < repeat; k++)); do
   printf '%-6s %-10s %-14s %18s\n' "$((k + 1))" LAMMPS "$lmp_procs" "${lmp_rates[k]}"
 done
 if [ -n "$tiltdem_rate" ]; then
-  awk -v t="${tiltdem_rates[*]}" -v l="${lmp_rates[*]}" 'BEGIN {
+  awk -v t="${tiltdem_rates[*]}" -v l="${lmp_rates[*]}" '
+  function sort(x, k,    q, p, y) {  # insertion sort of x[1..k]
+    for (q = 2; q <= k; q++)
+      for (p = q; p > 1 && x[p - 1] > x[p]; p--) { y = x[p]; x[p] = x[p - 1]; x[p - 1] = y }
+  }
+  function median(x, k) {  # of a sorted x[1..k]
+    return (k % 2) ? x[(k + 1) / 2] : (x[k / 2] + x[k / 2 + 1]) / 2
+  }
+  BEGIN {
     k = split(t, a, " "); split(l, b, " ")
-    ta = 0; lb = 0
-    for (q = 1; q <= k; q++) {
-      r[q] = a[q] / b[q]
-      if (a[q] > ta) ta = a[q]
-      if (b[q] > lb) lb = b[q]
-    }
-    for (q = 2; q <= k; q++)  # insertion sort of the ratios
-      for (p = q; p > 1 && r[p - 1] > r[p]; p--) { x = r[p]; r[p] = r[p - 1]; r[p - 1] = x }
-    med = (k % 2) ? r[(k + 1) / 2] : (r[k / 2] + r[k / 2 + 1]) / 2
+    for (q = 1; q <= k; q++) { a[q] += 0; b[q] += 0; r[q] = a[q] / b[q] }  # (numbers, not strings)
+    sort(a, k); sort(b, k); sort(r, k)
     s = ""
     for (q = 1; q <= k; q++) s = s sprintf(" %.2f", r[q])
-    printf "best tiltdem %.4g, best LAMMPS %.4g: %.2f\n", ta, lb, ta / lb
-    for (q = 1; q <= k; q++) { u[q] = a[q]; w[q] = b[q] }
-    for (q = 2; q <= k; q++)
-      for (p = q; p > 1 && u[p - 1] > u[p]; p--) { x = u[p]; u[p] = u[p - 1]; u[p - 1] = x }
-    for (q = 2; q <= k; q++)
-      for (p = q; p > 1 && w[p - 1] > w[p]; p--) { x = w[p]; w[p] = w[p - 1]; w[p - 1] = x }
-    mt = (k % 2) ? u[(k + 1) / 2] : (u[k / 2] + u[k / 2 + 1]) / 2
-    ml = (k % 2) ? w[(k + 1) / 2] : (w[k / 2] + w[k / 2 + 1]) / 2
-    printf "median tiltdem %.4g, median LAMMPS %.4g\n", mt, ml
+    printf "best tiltdem %.4g, best LAMMPS %.4g: %.2f\n", a[k], b[k], a[k] / b[k]
+    printf "median tiltdem %.4g, median LAMMPS %.4g\n", median(a, k), median(b, k)
     printf "ratios per round, sorted:%s\n", s
-    printf "ratio tiltdem/LAMMPS: %.2f (median of %d rounds)\n", med, k
+    printf "ratio tiltdem/LAMMPS: %.2f (median of %d rounds)\n", median(r, k), k
   }'
 fi
 echo "files: $dir"

@@ -10,8 +10,9 @@
 #                           [--packing-cache FILE] [--dir DIR] [--tiltdem build/tiltdem]
 #                           [--lmp lmp]
 #
-# --packing-cache FILE: the settled 16 000-sphere packing both sizes start from (written by the
-# first case if missing; default DIR/packing16k.h5). Each case's files are in DIR/N-model-Tt/.
+# --steps-small: steps timed at N = 16 000; --steps-large: at every larger N. --packing-cache FILE:
+# the settled 16 000-sphere packing every size starts from (written by the first case if
+# missing; default DIR/packing16k.h5). Each case's files are in DIR/N-model-Tt/.
 # The whole matrix takes about 15 minutes on a 2-core machine (most of it the 10^6 cases).
 # Builds nothing; run it on an otherwise idle machine (ratios, not single timings, compare).
 set -euo pipefail
@@ -33,7 +34,7 @@ die() {
   exit 1
 }
 usage() {
-  sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'
   exit "${1:-0}"
 }
 need_value() {
@@ -108,7 +109,9 @@ done
 
 echo
 echo "tiltdem: $("$tiltdem" --version 2>/dev/null | head -n 1 || echo "$tiltdem"); $(nproc) CPUs;" \
-  "$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //'); $(date -u '+%Y-%m-%d %H:%M UTC')"
+  "$(grep -m 1 'model name' /proc/cpuinfo | sed 's/.*: //')," \
+  "$(grep -q -w avx512f /proc/cpuinfo && echo with || echo without) AVX-512" \
+  "(the fill's 8-wide path needs it); $(date -u '+%Y-%m-%d %H:%M UTC')"
 echo "median particle-steps/s of $repeat rounds each (codes alternating); ratio = median of the" \
   "per-round ratios (LAMMPS runs the dry law in the capillary cases)"
 echo

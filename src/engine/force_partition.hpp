@@ -50,7 +50,7 @@ struct ForcePartition {
   std::vector<PosR> posr;  // (x, y, z, R)
   std::vector<KinR> kinr;  // (v, m, w, R)
   bool records = false;
-  // With records: the partners' shares of the batched loop, per particle, one 48-byte line
+  // With pack_sums: the partners' shares of the batched loop, per particle, one 48-byte line
   // segment instead of six arrays (the scatter's read-modify-writes touch one or two cache
   // lines, not six); folded into fx..tz after the particle's own row. Zero between loops.
   std::vector<RowSum> packed;
