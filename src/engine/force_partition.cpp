@@ -107,6 +107,26 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   while (c <= C) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
   slots.resize(slot_begin.back());
   own.resize(band_list.size());
+  // Phase B pieces: equal shares of (slots + 2 per band particle: its sum, walls and kick).
+  const std::size_t B = band_list.size();
+  const double gather_total = static_cast<double>(slot_begin[B]) + 2.0 * static_cast<double>(B);
+  gather_begin.assign(C + 1, static_cast<std::uint32_t>(B));
+  gather_begin[0] = 0;
+  std::size_t b = 0;
+  for (std::size_t g = 1; g < C; ++g) {
+    const double target = gather_total * static_cast<double>(g) / static_cast<double>(C);
+    while (b < B && static_cast<double>(slot_begin[b]) + 2.0 * static_cast<double>(b) < target) ++b;
+    gather_begin[g] = static_cast<std::uint32_t>(b);
+  }
+  gather_row.assign(C + 1, static_cast<std::uint32_t>(n));
+  gather_row[0] = 0;
+  for (std::size_t g = 1; g < C; ++g)
+    if (gather_begin[g] < B) gather_row[g] = band_list[gather_begin[g]];
+  gather_wall.assign(C, 0);
+  for (std::size_t g = 0; g < C; ++g)
+    gather_wall[g] = static_cast<std::uint32_t>(
+        std::lower_bound(nl.wall_particle.begin(), nl.wall_particle.end(), gather_row[g]) -
+        nl.wall_particle.begin());
 }
 
 void ForcePartition::adapt() {

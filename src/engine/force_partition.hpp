@@ -40,9 +40,18 @@ struct ForcePartition {
   // band particles during phase A, and a kick of a neighbour in the same cache line would move
   // the line between the cores while they do.
   std::vector<std::uint32_t> kick_begin;
-  std::vector<std::uint32_t> slot_begin;   // band_list.size() + 1: slots of each band particle
-  std::vector<std::uint32_t> defer_slot;   // per deferred entry, in entry order: its slot
-  std::vector<std::uint32_t> defer_entry;  // per deferred entry, in entry order: the entry
+  // Phase B is split in `chunks` pieces of about equal work, independent of the chunks (whose
+  // band particles all lie in chunks 1..C-1: with two, chunk 1 alone would gather): piece g
+  // gathers band particles [gather_begin[g], gather_begin[g + 1]) of band_list, starting its
+  // wall cursor at gather_wall[g], and kicks the phase-B rows in particles [gather_row[g],
+  // gather_row[g + 1]). Any split gives the same results (every particle's operations are its
+  // own).
+  std::vector<std::uint32_t> gather_begin;  // chunks + 1, into band_list
+  std::vector<std::uint32_t> gather_row;    // chunks + 1, particle boundaries of the pieces
+  std::vector<std::uint32_t> gather_wall;   // chunks, into the wall list
+  std::vector<std::uint32_t> slot_begin;    // band_list.size() + 1: slots of each band particle
+  std::vector<std::uint32_t> defer_slot;    // per deferred entry, in entry order: its slot
+  std::vector<std::uint32_t> defer_entry;   // per deferred entry, in entry order: the entry
   std::vector<DeferredContribution> slots;
   std::vector<RowSum> own;  // per band particle
   // The batched fill's records (engine/batch_fill.hpp), per particle, of this step; used when

@@ -693,12 +693,13 @@ struct PairLoop {
     }
   }
 
-  /// Band particles of chunk c: deferred contributions in row order, own row, walls, kick; and
-  /// the kick of the other rows before part.kick_begin[c].
-  void gather_band(std::size_t c, ChunkStats& st) const {
-    std::uint32_t w = part.wall_begin[c];
-    const std::uint32_t wall_end = part.wall_begin[c + 1];
-    for (std::uint32_t b = part.band_begin[c]; b < part.band_begin[c + 1]; ++b) {
+  /// Piece g of phase B (ForcePartition::gather_begin): its band particles' deferred
+  /// contributions in row order, own row, walls and kick; then the kick of the rows that phase A
+  /// left to phase B (before part.kick_begin[c] in chunk c) among its particles.
+  void gather_band(std::size_t g, ChunkStats& st) const {
+    std::uint32_t w = part.gather_wall[g];
+    const auto wall_end = static_cast<std::uint32_t>(nl.wall_particle.size());
+    for (std::uint32_t b = part.gather_begin[g]; b < part.gather_begin[g + 1]; ++b) {
       const std::uint32_t k = part.band_list[b];
       double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
       for (std::uint32_t s = part.slot_begin[b]; s < part.slot_begin[b + 1]; ++s) {
@@ -713,8 +714,11 @@ struct PairLoop {
       p.tx[k] = t0 + o.t[0], p.ty[k] = t1 + o.t[1], p.tz[k] = t2 + o.t[2];
       finish(k, w, wall_end, st);
     }
-    for (std::uint32_t i = part.row_begin[c]; i < part.kick_begin[c]; ++i)
-      if (!part.band[i]) kick_one(i);
+    const std::uint32_t lo = part.gather_row[g], hi = part.gather_row[g + 1];
+    for (std::size_t c = 0; c < static_cast<std::size_t>(part.chunks); ++c)
+      for (std::uint32_t i = std::max(lo, part.row_begin[c]); i < std::min(hi, part.kick_begin[c]);
+           ++i)
+        if (!part.band[i]) kick_one(i);
   }
 };
 

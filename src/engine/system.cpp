@@ -231,12 +231,12 @@ void System::step(const Vec3& gravity_next) {
     max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr, kinr);
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
-    // The force loop's chunks when they are at hand (the previous step's partition: any split
-    // gives the same result), so that each thread drifts the particles whose forces it computes
-    // and their arrays stay in its core's cache.
+    // Equal particle counts, boundaries on whole cache lines of the arrays (any split gives the
+    // same result). Not the force loop's chunks: those balance the rows' cost, and the bottom
+    // of a pile has more contacts per particle, so the first chunk holds fewer particles (two
+    // threads, N = 16 000: its drift took 38 us against 50, docs/performance.md "Session 15").
     std::vector<std::size_t> r = even_split(n, t);
-    if (partition_.chunks == t && partition_.n == n)
-      for (std::size_t c = 0; c < r.size(); ++c) r[c] = partition_.row_begin[c];
+    for (std::size_t c = 1; c + 1 < r.size(); ++c) r[c] &= ~std::size_t{7};
     ThreadTeam::shared().run(t, [&](int c) {
       const auto u = static_cast<std::size_t>(c);
       part[u] = kick_drift(p, r[u], r[u + 1], dt, g, bx, by, bz, posr, kinr);
