@@ -325,3 +325,40 @@ TEST(ForceLoop, the_load_balance_moves_rows_to_the_faster_chunk) {
   for (int k = 0; k < 20; ++k) run(100.0, 1.0);
   EXPECT_NEAR(part.share[0], 0.25, 1e-12);
 }
+
+// Phase B (the band gather) is split over the threads in pieces of equal work, not by chunk:
+// with two chunks every band particle lies in the second, which would gather alone.
+TEST(ForceLoop, the_band_gather_is_split_in_pieces_of_equal_work) {
+  System s;
+  make_dense_pile(s);
+  for (const int threads : {2, 3}) {
+    ForcePartition part;
+    part.update(s.neighbors, s.particles.size(), threads);
+    ASSERT_EQ(part.chunks, threads);
+    const std::size_t C = static_cast<std::size_t>(threads), B = part.band_list.size();
+    ASSERT_GE(B, 50u);                  // (one lattice layer per boundary: 100)
+    EXPECT_EQ(part.band_begin[1], 0u);  // chunk 0 holds no band particle
+    ASSERT_EQ(part.gather_begin.size(), C + 1);
+    EXPECT_EQ(part.gather_begin[0], 0u);
+    EXPECT_EQ(part.gather_begin[C], B);
+    const double total = static_cast<double>(part.slot_begin[B]) + 2.0 * static_cast<double>(B);
+    for (std::size_t g = 0; g < C; ++g) {
+      const std::uint32_t b0 = part.gather_begin[g], b1 = part.gather_begin[g + 1];
+      ASSERT_LE(b0, b1);
+      const double work = static_cast<double>(part.slot_begin[b1] - part.slot_begin[b0]) +
+                          2.0 * static_cast<double>(b1 - b0);
+      EXPECT_NEAR(work / total, 1.0 / static_cast<double>(C), 0.05) << threads << " " << g;
+      // The piece's particle range holds its band particles, and its wall cursor starts there.
+      for (std::uint32_t b = b0; b < b1; ++b) {
+        EXPECT_GE(part.band_list[b], part.gather_row[g]);
+        EXPECT_LT(part.band_list[b], part.gather_row[g + 1]);
+      }
+      const auto& wp = s.neighbors.wall_particle;
+      const std::uint32_t w = part.gather_wall[g];
+      EXPECT_TRUE(w == wp.size() || wp[w] >= part.gather_row[g]);
+      EXPECT_TRUE(w == 0 || wp[w - 1] < part.gather_row[g]);
+    }
+    EXPECT_EQ(part.gather_row[0], 0u);
+    EXPECT_EQ(part.gather_row[C], s.particles.size());
+  }
+}
