@@ -3,7 +3,8 @@
 # copies of a settled 16 000-sphere packing), dry and capillary model A (tiltdem; LAMMPS always
 # runs the dry law), 1 and 2 threads / MPI ranks, each case with bench/compare_lammps.sh
 # (--repeat rounds, the codes alternating), then the two-thread speed-up of tiltdem per N and
-# model (median of the two-thread rounds over the median of the one-thread rounds).
+# model (median of the two-thread rounds over the median of the one-thread rounds), and whether
+# this run met each SPEC §7 target whose cases it ran.
 #
 #   bench/compare_matrix.sh [--repeat 3] [--sizes "16000 1024000"] [--models "dry capillary"]
 #                           [--threads "1 2"] [--steps-small 2000] [--steps-large 100]
@@ -34,7 +35,7 @@ die() {
   exit 1
 }
 usage() {
-  sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'
   exit "${1:-0}"
 }
 need_value() {
@@ -81,9 +82,9 @@ dir=$(cd "$dir" && pwd)
 
 # One case: its output in DIR/case/compare.txt; its medians and ratio in the arrays below.
 rows=()
-declare -A median_tiltdem
+declare -A median_tiltdem ratio_of
 run_case() {
-  local n=$1 model=$2 threads=$3 tile steps sub out ratio mt ml
+  local n=$1 model=$2 threads=$3 tile steps sub out ratio mt ml spread
   tile=$(tile_of "$n")
   if [ "$n" -eq 16000 ]; then steps=$steps_small; else steps=$steps_large; fi
   sub="$dir/$n-$model-${threads}t"
@@ -97,9 +98,16 @@ run_case() {
   ratio=$(sed -nE 's/^ratio tiltdem\/LAMMPS: ([0-9.]+) .*/\1/p' "$out")
   read -r mt ml < <(sed -nE 's/^median tiltdem ([^,]+), median LAMMPS (.+)$/\1 \2/p' "$out")
   [ -n "$ratio" ] && [ -n "$mt" ] || die "no ratio in $out"
+  spread=$(sed -nE 's/^ratios per round, sorted: (.*)$/\1/p' "$out" |
+    awk '{ print ($1 == $NF) ? $1 : $1 "-" $NF }')
   median_tiltdem["$n $model $threads"]=$mt
-  rows+=("$(printf '| %s | %s | %s | %s | %s | **%s** |' "$n" "$model" "$threads" "$mt" "$ml" \
-    "$ratio")")
+  ratio_of["$n $model $threads"]=$ratio
+  rows+=("$(printf '| %s | %s | %s | %s | %s | **%s** (%s) |' "$n" "$model" "$threads" "$mt" \
+    "$ml" "$ratio" "$spread")")
+}
+# "met" or "not met": value >= target.
+verdict() {
+  awk -v v="$1" -v t="$2" 'BEGIN { print (v + 0 >= t + 0) ? "met" : "not met" }'
 }
 for n in $sizes; do
   for model in $models; do
@@ -115,7 +123,7 @@ echo "tiltdem: $("$tiltdem" --version 2>/dev/null | head -n 1 || echo "$tiltdem"
 echo "median particle-steps/s of $repeat rounds each (codes alternating); ratio = median of the" \
   "per-round ratios (LAMMPS runs the dry law in the capillary cases)"
 echo
-echo "| N | model | threads / ranks | tiltdem | LAMMPS | tiltdem / LAMMPS |"
+echo "| N | model | threads / ranks | tiltdem | LAMMPS | tiltdem / LAMMPS (per-round range) |"
 echo "|---|---|---|---|---|---|"
 printf '%s\n' "${rows[@]}"
 echo
@@ -124,8 +132,19 @@ for n in $sizes; do
     one=${median_tiltdem["$n $model 1"]:-}
     two=${median_tiltdem["$n $model 2"]:-}
     [ -n "$one" ] && [ -n "$two" ] || continue
-    awk -v n="$n" -v m="$model" -v a="$one" -v b="$two" \
-      'BEGIN { printf "tiltdem 2 threads / 1 thread, N = %s, %s: %.2f\n", n, m, b / a }'
+    speedup=$(awk -v a="$one" -v b="$two" 'BEGIN { printf "%.2f", b / a }')
+    echo "tiltdem 2 threads / 1 thread, N = $n, $model: $speedup" \
+      "(SPEC §7 target >= 1.8: $(verdict "$speedup" 1.8))"
   done
 done
+# The SPEC §7 ratio targets (one thread, N = 16 000), where the matrix has their cases.
+if [ -n "${ratio_of["16000 dry 1"]:-}" ]; then
+  r=${ratio_of["16000 dry 1"]}
+  echo "dry, N = 16000, 1 thread: $r x LAMMPS (SPEC §7 target >= 3: $(verdict "$r" 3))"
+fi
+if [ -n "${ratio_of["16000 capillary 1"]:-}" ]; then
+  r=${ratio_of["16000 capillary 1"]}
+  echo "capillary A, N = 16000, 1 thread: $r x LAMMPS dry (SPEC §7 target >= 2.5:" \
+    "$(verdict "$r" 2.5))"
+fi
 echo "files: $dir"
