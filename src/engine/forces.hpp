@@ -65,6 +65,13 @@ struct KickParams {
   bool freeze = false;
   bool zeroed = false;  // the force and torque arrays are zero already (System::step's drift)
   bool records_fresh = false;  // part.posr/kinr hold this state (System::step's drift wrote them)
+  // The next step's first kick and drift of particles [a, b), called by the one-chunk batched
+  // loop for each batch's finished rows right after their second kick (their data are then in
+  // cache; no later row of a half list reads them), which then sets *ahead_done (System::step,
+  // next_is_step). The same operations as the drift pass of the next step: the same bits.
+  void (*ahead)(void* ctx, std::uint32_t a, std::uint32_t b) = nullptr;
+  void* ahead_ctx = nullptr;
+  bool* ahead_done = nullptr;
 };
 
 /// Half kick of one particle: v += h (F/m + g), w += h T/I, with im = 1/m, ii = 1/I. The one
@@ -579,6 +586,8 @@ struct PairLoop {
     RowSum* const packed = part.pack_sums ? part.packed.data() : nullptr;
     FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
     std::uint32_t w = wall0, bc = band0;
+    [[maybe_unused]] std::uint32_t ahead_from = row0;
+    [[maybe_unused]] constexpr std::uint32_t ahead_run = 256;
     while (cur.i < row1) {
       const std::uint32_t base = cur.i;
       const std::size_t nlanes = fill(cur, row1, b, li);
@@ -614,10 +623,21 @@ struct PairLoop {
       // (rows before kick0, band particles among them: gather_band)
       const std::uint32_t k0 = std::max(base, kick0);
       if (kick.on && k0 < cur.i) half_kick_range(k0, cur.i, kick.h, kick.g, ka);
+      if constexpr (!Parallel) {
+        // (in runs of at least ahead_run particles: a call per batch costs more than it saves
+        // at small N)
+        if (kick.ahead != nullptr && cur.i >= ahead_from + ahead_run) {
+          kick.ahead(kick.ahead_ctx, ahead_from, cur.i);
+          ahead_from = cur.i;
+        }
+      }
       if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
         li.acc[0] = li.acc[cur.i - base];  // carry the cut row's partial sums
         li.acc[cur.i - base] = RowSum{};
       }
+    }
+    if constexpr (!Parallel) {
+      if (kick.ahead != nullptr && ahead_from < row1) kick.ahead(kick.ahead_ctx, ahead_from, row1);
     }
     st.touching += b.touching;
     st.sliding += b.sliding;
@@ -749,6 +769,9 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
     if (!kick.zeroed) loop.zero(0, n);
     loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, cs[0]);
+    if constexpr (batch::BatchOf<Law>::supported) {
+      if (kick.ahead != nullptr && kick.on) *kick.ahead_done = true;
+    }
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
     const int chunks = part.chunks;

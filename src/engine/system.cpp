@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <numeric>
+#include <stdexcept>
+#include <string>
 
 #include "core/parallel.hpp"
 #include "core/thread_team.hpp"
@@ -29,11 +31,13 @@ void System::sync_interaction_range() {
 }
 
 void System::refresh_neighbors() {
+  require_whole_step("System::refresh_neighbors");
   sync_interaction_range();
   if (neighbors.needs_rebuild(particles)) rebuild_neighbors();
 }
 
 void System::apply_inverse_policy() {
+  require_whole_step("System::apply_inverse_policy");
   if (particles.size() > inverses_stored_up_to)
     particles.compute_inverses();
   else
@@ -41,6 +45,7 @@ void System::apply_inverse_policy() {
 }
 
 void System::initialize(const Vec3& gravity) {
+  require_whole_step("System::initialize");
   apply_inverse_policy();  // (first: the inverses freed before the list is allocated)
   gravity_ = gravity;
   contact.dt = dt;
@@ -74,6 +79,9 @@ void System::compute_forces(const ForcePass& pass) {
   kp.records_fresh = pass.records_fresh;
   kp.h = 0.5 * dt;
   kp.g = gravity_;
+  kp.ahead = pass.ahead;
+  kp.ahead_ctx = pass.ahead_ctx;
+  kp.ahead_done = pass.ahead_done;
   const int t = usable_threads(threads);
   dispatch_law(contact, cohesion, [&](const auto& law) {
     accumulate_pair_forces(law, contact, particles, neighbors, walls, stats_, partition_, t, kp);
@@ -94,6 +102,7 @@ void System::compute_forces_frozen() {
 }
 
 void System::recompute_forces() {
+  require_whole_step("System::recompute_forces");
   contact.dt = dt;
   refresh_neighbors();
   compute_forces_frozen();
@@ -206,7 +215,32 @@ double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const V
 
 }  // namespace
 
-void System::step(const Vec3& gravity_next) {
+void System::require_whole_step(const char* what) const {
+  if (ahead_)
+    throw std::logic_error(std::string(what) +
+                           ": the state is half a step ahead (the last step was told "
+                           "next_is_step); call step() first");
+}
+
+namespace {
+/// The next step's first kick and drift, as System::step's drift pass does them.
+struct AheadDrift {
+  Particles* p = nullptr;
+  double dt = 0.0;
+  Vec3 g{};
+  const float *bx = nullptr, *by = nullptr, *bz = nullptr;
+  PosR* posr = nullptr;
+  KinR* kinr = nullptr;
+  double max_d2 = 0.0;
+  static void run(void* ctx, std::uint32_t a, std::uint32_t b) {
+    AheadDrift& h = *static_cast<AheadDrift*>(ctx);
+    const double m = kick_drift(*h.p, a, b, h.dt, h.g, h.bx, h.by, h.bz, h.posr, h.kinr);
+    h.max_d2 = std::max(h.max_d2, m);
+  }
+};
+}  // namespace
+
+void System::step(const Vec3& gravity_next, bool next_is_step) {
   auto t0 = Clock::now();
   Particles& p = particles;
   const std::size_t n = p.size();
@@ -227,7 +261,10 @@ void System::step(const Vec3& gravity_next) {
     posr = partition_.posr.data();
     kinr = partition_.kinr.data();
   }
-  if (t == 1 || n < 64) {
+  if (ahead_) {  // done by the last step's force loop
+    max_d2 = ahead_d2_;
+    ahead_ = false;
+  } else if (t == 1 || n < 64) {
     max_d2 = kick_drift(p, 0, n, dt, g, bx, by, bz, posr, kinr);
   } else {
     std::vector<double> part(static_cast<std::size_t>(t), 0.0);
@@ -259,12 +296,41 @@ void System::step(const Vec3& gravity_next) {
   // Forces of the new positions, and the second half kick with the gravity of the new time.
   contact.dt = dt;
   gravity_ = gravity_next;
-  compute_forces({.kick = true, .zeroed = true, .records_fresh = posr != nullptr});
+  ForcePass pass{.kick = true, .zeroed = true, .records_fresh = posr != nullptr};
+  // With next_is_step, one thread: the next step's first kick (with gravity_next, as that step
+  // would give it) and drift inside this force loop, against the list as it stands after this
+  // step's rebuild, as the next step's drift pass would have them.
+  AheadDrift ahead;
+  bool ahead_done = false;
+  if (next_is_step && t == 1) {
+    const bool tracked = neighbors.bx.size() == n && neighbors.built_size() == n;
+    ahead.p = &p;
+    ahead.dt = dt;
+    ahead.g = gravity_;
+    ahead.bx = tracked ? neighbors.bx.data() : nullptr;
+    ahead.by = tracked ? neighbors.by.data() : nullptr;
+    ahead.bz = tracked ? neighbors.bz.data() : nullptr;
+    if (partition_.wants_records(n)) {
+      partition_.posr.resize(n);
+      partition_.kinr.resize(n);
+      ahead.posr = partition_.posr.data();
+      ahead.kinr = partition_.kinr.data();
+    }
+    pass.ahead = &AheadDrift::run;
+    pass.ahead_ctx = &ahead;
+    pass.ahead_done = &ahead_done;
+  }
+  compute_forces(pass);
+  if (ahead_done) {
+    ahead_ = true;
+    ahead_d2_ = ahead.max_d2;
+  }
   time += dt;
   ++step_count;
 }
 
 void System::sort_spatially() {
+  require_whole_step("System::sort_spatially");
   const auto t0 = Clock::now();
   Particles& p = particles;
   const std::size_t n = p.size();
@@ -309,6 +375,7 @@ void System::sort_spatially() {
 }
 
 void System::remove_particles(std::span<const std::uint8_t> flags) {
+  require_whole_step("System::remove_particles");
   const std::size_t n = particles.size();
   std::vector<std::uint32_t> old_to_new(n, removed_slot);
   std::uint32_t w = 0;
@@ -321,6 +388,7 @@ void System::remove_particles(std::span<const std::uint8_t> flags) {
 }
 
 double System::kinetic_energy() const {
+  require_whole_step("System::kinetic_energy");
   const Particles& p = particles;
   double e = 0.0;
   for (std::size_t i = 0; i < p.size(); ++i) {

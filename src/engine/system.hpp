@@ -66,7 +66,17 @@ class System {
   /// Prepares lists and initial forces; call after filling particles/walls/contact/dt.
   void initialize(const Vec3& gravity);
   /// One velocity-Verlet step; `gravity_next` is g at time + dt (the protocol may rotate it).
-  void step(const Vec3& gravity_next);
+  /// next_is_step: the caller's next use of this System is another step(), nothing reads or
+  /// changes its state in between. The step may then do the next step's first kick and drift
+  /// inside its force loop, particle by particle as each is done (one thread: +1.4 % at N =
+  /// 16 000, docs/performance.md "Session 15"); the results are the same bits, but until that
+  /// next step the state is half a step ahead (mid_step(); the calls that read or change the
+  /// state throw std::logic_error then).
+  void step(const Vec3& gravity_next, bool next_is_step = false);
+  /// The state is half a step ahead (the last step had next_is_step; the next must be a step).
+  bool mid_step() const { return ahead_; }
+  /// Throws std::logic_error naming `what` when mid_step().
+  void require_whole_step(const char* what) const;
   /// Current gravity vector (the one the last forces were combined with).
   const Vec3& gravity() const { return gravity_; }
   void set_gravity(const Vec3& g) { gravity_ = g; }
@@ -106,6 +116,10 @@ class System {
     bool freeze = false;  // springs of touching pairs keep their value (compute_forces_frozen)
     bool zeroed = false;  // the force arrays are zero already (step's drift cleared them)
     bool records_fresh = false;  // step's drift wrote the batched fill's records (ForcePartition)
+    // The next step's first kick and drift inside the loop (detail::KickParams::ahead).
+    void (*ahead)(void* ctx, std::uint32_t a, std::uint32_t b) = nullptr;
+    void* ahead_ctx = nullptr;
+    bool* ahead_done = nullptr;
   };
   /// Contact forces of the current state.
   void compute_forces(const ForcePass& pass);
@@ -118,6 +132,8 @@ class System {
   /// then rebuilt.
   void rebuild_neighbors(std::vector<std::uint32_t>&& old_to_new);
   Vec3 gravity_{};
+  bool ahead_ = false;     // mid_step(): the next step's first kick and drift are done
+  double ahead_d2_ = 0.0;  // ... and their largest squared displacement since the last build
   ContactStats stats_;
   PhaseTimes times_;
   std::uint64_t rebuilds_since_sort_ = 0;

@@ -172,7 +172,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
   sys.reset_phase_times();
   const auto builds0 = sys.neighbors.stats.builds;
   const auto t0 = Clock::now();
-  for (std::uint64_t k = 0; k < opt.steps; ++k) sys.step(g);
+  for (std::uint64_t k = 0; k < opt.steps; ++k) sys.step(g, k + 1 < opt.steps);
   r.seconds = since(t0);
   r.n = sys.particles.size();
   r.steps = opt.steps;

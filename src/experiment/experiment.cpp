@@ -565,7 +565,17 @@ void Experiment::tilt_loop() {
     const bool resting = holding || sys_.time < rest_until_;
     const std::uint64_t next_tilt = tilt_steps_ + (resting ? 0 : 1);
     const double alpha_next = alpha_at(next_tilt);
-    sys_.step(model_.gravity(alpha_next));
+    // Whether anything below reads the state after this step (the same tests on the values the
+    // step leaves: step_count + 1, time + dt, alpha_next), or the loop ends: if not, the step may
+    // do the next one's first kick and drift already (System::step, next_is_step; same bits).
+    const std::uint64_t count_after = sys_.step_count + 1;
+    const double time_after = sys_.time + sys_.dt;
+    const bool observed = count_after % 50 == 0 || count_after % 256 == 0 ||
+                          time_after >= next_sample_t_ || alpha_next >= next_sample_a_ ||
+                          (snap_a_ > 0 && alpha_next >= next_snap_a_) ||
+                          (snap_t_ > 0 && time_after >= next_snap_t_) ||
+                          !(next_tilt < total_tilt_steps || held_steps_ < hold_steps_);
+    sys_.step(model_.gravity(alpha_next), !observed);
     tilt_steps_ = next_tilt;
     alpha_ = alpha_next;
     ++steps_this_session_;
@@ -615,6 +625,7 @@ void Experiment::tilt_loop() {
 }
 
 void Experiment::sample() {
+  sys_.require_whole_step("Experiment::sample");
   const Units& u = model_.units;
   const Particles& p = sys_.particles;
   const SurfaceFit fit = surface_slope(p, model_.box.lx, model_.box.ly, model_.r_mean, surf_);
@@ -701,6 +712,7 @@ void Experiment::sample() {
 }
 
 void Experiment::snapshot(const std::string& why) {
+  sys_.require_whole_step("Experiment::snapshot");
   const Units& u = model_.units;
   const Particles& p = sys_.particles;
   const std::size_t n = p.size();
@@ -746,11 +758,13 @@ void Experiment::snapshot(const std::string& why) {
 }
 
 void Experiment::check_leaving() {
+  sys_.require_whole_step("Experiment::check_leaving");
   n_ejected_ += static_cast<std::int64_t>(
       remove_ejected(sys_, model_.box.lx, tilt_time_s(), alpha_, ejected_));
 }
 
 void Experiment::check_stability() {
+  sys_.require_whole_step("Experiment::check_stability");
   const Particles& p = sys_.particles;
   const double d = model_.d_mean / model_.units.length;
   const double ov = sys_.contact_stats().max_overlap;
@@ -771,6 +785,7 @@ void Experiment::check_stability() {
 }
 
 void Experiment::write_checkpoint() {
+  sys_.require_whole_step("Experiment::write_checkpoint");
   StateData d;
   d.kind = StateKind::checkpoint;
   store_system(sys_, d);

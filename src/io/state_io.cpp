@@ -76,6 +76,7 @@ std::vector<NeighborList::PairRecord> load_pairs(const StateData& in, const std:
 }  // namespace
 
 void store_system(const System& sys, StateData& out) {
+  sys.require_whole_step("store_system");
   const Particles& p = sys.particles;
   out.put("/particles/position", interleave(p.x, p.y, p.z), 3);
   out.put("/particles/velocity", interleave(p.vx, p.vy, p.vz), 3);

@@ -22,7 +22,8 @@ SettleReport settle(System& sys, const Vec3& g, const SettleCriteria& c,
     // Checks fall on multiples of `every` in the global step count, so a run resumed from a
     // checkpoint takes its decisions at the same steps as an uninterrupted one.
     do {
-      sys.step(g);
+      // (the state between two checks is read by no one: next_is_step, System::step)
+      sys.step(g, (sys.step_count + 1) % static_cast<std::uint64_t>(every) != 0);
       ++r.steps;
     } while (sys.step_count % static_cast<std::uint64_t>(every) != 0);
     r.time = sys.time - t0;

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <numbers>
+#include <stdexcept>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -360,5 +361,51 @@ TEST(ForceLoop, the_band_gather_is_split_in_pieces_of_equal_work) {
     }
     EXPECT_EQ(part.gather_row[0], 0u);
     EXPECT_EQ(part.gather_row[C], s.particles.size());
+  }
+}
+
+// System::step(g, next_is_step): the next step's first kick and drift done inside the force loop
+// give the same bits as the drift pass of the next step; in between, the state is half a step
+// ahead and the calls that read it refuse.
+TEST(StepAhead, the_next_drift_inside_the_force_loop_gives_the_same_bits) {
+  for (const bool wet : {false, true}) {
+    System a, b;
+    make_dense_pile(a);
+    make_dense_pile(b);
+    if (wet) {
+      CapillaryInputs in;
+      in.range_ref_fraction = 0.1;
+      for (System* s : {&a, &b}) {
+        s->cohesion.capillary = make_capillary_params(in, glass_units());
+        humidify(*s);
+        s->recompute_forces();
+      }
+    }
+    std::size_t fused = 0, compared = 0;
+    for (int k = 0; k < 400; ++k) {
+      // Tilted and turning, as in a tilt: every kick component matters, and each step's gravity
+      // is the one after it.
+      const Vec3 g{0.05 + 1e-4 * k, -0.02, -1.0};
+      const bool next_is_step = k % 9 != 8;  // runs of fused steps, then one whole
+      a.step(g);
+      b.step(g, next_is_step);
+      if (b.mid_step()) {
+        ++fused;
+        EXPECT_THROW((void)b.kinetic_energy(), std::logic_error);
+        continue;
+      }
+      ++compared;
+      for (auto member :
+           {&Particles::x, &Particles::y, &Particles::z, &Particles::vx, &Particles::vy,
+            &Particles::vz, &Particles::wx, &Particles::wy, &Particles::wz, &Particles::fx,
+            &Particles::fy, &Particles::fz, &Particles::tx, &Particles::ty, &Particles::tz})
+        ASSERT_TRUE(same_bytes(a.particles.*member, b.particles.*member)) << wet << " " << k;
+      ASSERT_TRUE(same_bytes(a.neighbors.xi, b.neighbors.xi)) << wet << " " << k;
+      ASSERT_TRUE(same_bytes(a.neighbors.flags, b.neighbors.flags)) << wet << " " << k;
+      EXPECT_EQ(a.kinetic_energy(), b.kinetic_energy());
+    }
+    EXPECT_GT(fused, 300u);  // the one-thread batched loop fused them
+    EXPECT_GT(compared, 40u);
+    EXPECT_EQ(a.step_count, b.step_count);
   }
 }
