@@ -66,12 +66,12 @@ struct KickParams {
   bool zeroed = false;  // the force and torque arrays are zero already (System::step's drift)
   bool records_fresh = false;  // part.posr/kinr hold this state (System::step's drift wrote them)
   // The next step's first kick and drift of particles [a, b), called by the one-chunk batched
-  // loop for each batch's finished rows right after their second kick (their data are then in
-  // cache; no later row of a half list reads them), which then sets *ahead_done (System::step,
-  // next_is_step). The same operations as the drift pass of the next step: the same bits.
+  // loop for runs of finished rows right after their second kick (their data are then in
+  // cache; no later row of a half list reads them); other loops do not call it (System::step,
+  // next_is_step, counts the particles it got). The same operations as the drift pass of the
+  // next step: the same bits.
   void (*ahead)(void* ctx, std::uint32_t a, std::uint32_t b) = nullptr;
   void* ahead_ctx = nullptr;
-  bool* ahead_done = nullptr;
 };
 
 /// Half kick of one particle: v += h (F/m + g), w += h T/I, with im = 1/m, ii = 1/I. The one
@@ -769,9 +769,6 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
     if (!kick.zeroed) loop.zero(0, n);
     loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, cs[0]);
-    if constexpr (batch::BatchOf<Law>::supported) {
-      if (kick.ahead != nullptr && kick.on) *kick.ahead_done = true;
-    }
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
     const int chunks = part.chunks;

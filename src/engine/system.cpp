@@ -81,7 +81,6 @@ void System::compute_forces(const ForcePass& pass) {
   kp.g = gravity_;
   kp.ahead = pass.ahead;
   kp.ahead_ctx = pass.ahead_ctx;
-  kp.ahead_done = pass.ahead_done;
   const int t = usable_threads(threads);
   dispatch_law(contact, cohesion, [&](const auto& law) {
     accumulate_pair_forces(law, contact, particles, neighbors, walls, stats_, partition_, t, kp);
@@ -222,20 +221,39 @@ void System::require_whole_step(const char* what) const {
                            "next_is_step); call step() first");
 }
 
+detail::DriftTargets System::drift_targets() {
+  const std::size_t n = particles.size();
+  detail::DriftTargets d;
+  if (neighbors.bx.size() == n && neighbors.built_size() == n) {
+    d.bx = neighbors.bx.data();
+    d.by = neighbors.by.data();
+    d.bz = neighbors.bz.data();
+  }
+  if (partition_.wants_records(n)) {
+    partition_.posr.resize(n);
+    partition_.kinr.resize(n);
+    d.posr = partition_.posr.data();
+    d.kinr = partition_.kinr.data();
+  }
+  return d;
+}
+
 namespace {
-/// The next step's first kick and drift, as System::step's drift pass does them.
+/// The next step's first kick and drift, as System::step's drift pass does them, range by range
+/// (the force loop's callback, detail::KickParams::ahead).
 struct AheadDrift {
   Particles* p = nullptr;
   double dt = 0.0;
   Vec3 g{};
-  const float *bx = nullptr, *by = nullptr, *bz = nullptr;
-  PosR* posr = nullptr;
-  KinR* kinr = nullptr;
+  detail::DriftTargets to;
   double max_d2 = 0.0;
+  std::size_t drifted = 0;  // particles done; all of them: the next step skips its drift pass
   static void run(void* ctx, std::uint32_t a, std::uint32_t b) {
     AheadDrift& h = *static_cast<AheadDrift*>(ctx);
-    const double m = kick_drift(*h.p, a, b, h.dt, h.g, h.bx, h.by, h.bz, h.posr, h.kinr);
+    const double m =
+        kick_drift(*h.p, a, b, h.dt, h.g, h.to.bx, h.to.by, h.to.bz, h.to.posr, h.to.kinr);
     h.max_d2 = std::max(h.max_d2, m);
+    h.drifted += b - a;
   }
 };
 }  // namespace
@@ -245,22 +263,14 @@ void System::step(const Vec3& gravity_next, bool next_is_step) {
   Particles& p = particles;
   const std::size_t n = p.size();
   const Vec3 g = gravity_;
-  const bool track = neighbors.bx.size() == n && neighbors.built_size() == n;
-  const float* bx = track ? neighbors.bx.data() : nullptr;
-  const float* by = track ? neighbors.by.data() : nullptr;
-  const float* bz = track ? neighbors.bz.data() : nullptr;
   // First half kick + drift, and the largest displacement since the last build; the batched
   // fill's records written on the way (when the force loop uses them: AVX-512, small N).
+  const detail::DriftTargets targets = drift_targets();
+  const float *bx = targets.bx, *by = targets.by, *bz = targets.bz;
+  PosR* posr = targets.posr;
+  KinR* kinr = targets.kinr;
   double max_d2 = 0.0;
   const int t = usable_threads(threads);
-  PosR* posr = nullptr;
-  KinR* kinr = nullptr;
-  if (partition_.wants_records(n)) {
-    partition_.posr.resize(n);
-    partition_.kinr.resize(n);
-    posr = partition_.posr.data();
-    kinr = partition_.kinr.data();
-  }
   if (ahead_) {  // done by the last step's force loop
     max_d2 = ahead_d2_;
     ahead_ = false;
@@ -301,27 +311,13 @@ void System::step(const Vec3& gravity_next, bool next_is_step) {
   // would give it) and drift inside this force loop, against the list as it stands after this
   // step's rebuild, as the next step's drift pass would have them.
   AheadDrift ahead;
-  bool ahead_done = false;
   if (next_is_step && t == 1) {
-    const bool tracked = neighbors.bx.size() == n && neighbors.built_size() == n;
-    ahead.p = &p;
-    ahead.dt = dt;
-    ahead.g = gravity_;
-    ahead.bx = tracked ? neighbors.bx.data() : nullptr;
-    ahead.by = tracked ? neighbors.by.data() : nullptr;
-    ahead.bz = tracked ? neighbors.bz.data() : nullptr;
-    if (partition_.wants_records(n)) {
-      partition_.posr.resize(n);
-      partition_.kinr.resize(n);
-      ahead.posr = partition_.posr.data();
-      ahead.kinr = partition_.kinr.data();
-    }
+    ahead = AheadDrift{&p, dt, gravity_, drift_targets()};
     pass.ahead = &AheadDrift::run;
     pass.ahead_ctx = &ahead;
-    pass.ahead_done = &ahead_done;
   }
   compute_forces(pass);
-  if (ahead_done) {
+  if (pass.ahead != nullptr && ahead.drifted == n) {
     ahead_ = true;
     ahead_d2_ = ahead.max_d2;
   }

@@ -35,6 +35,17 @@ struct ContactStats {
   double max_overlap = 0.0;   // largest overlap (reduced length)
 };
 
+namespace detail {
+/// What a first kick + drift uses besides the particles: the last build's positions it measures
+/// the displacement from (null when the list was not built for these particles) and the batched
+/// fill's records it writes (null when the force loop does not use them).
+struct DriftTargets {
+  const float *bx = nullptr, *by = nullptr, *bz = nullptr;
+  PosR* posr = nullptr;
+  KinR* kinr = nullptr;
+};
+}  // namespace detail
+
 class System {
  public:
   Particles particles;
@@ -68,7 +79,7 @@ class System {
   /// One velocity-Verlet step; `gravity_next` is g at time + dt (the protocol may rotate it).
   /// next_is_step: the caller's next use of this System is another step(), nothing reads or
   /// changes its state in between. The step may then do the next step's first kick and drift
-  /// inside its force loop, particle by particle as each is done (one thread: +1.4 % at N =
+  /// inside its force loop, particle by particle as each is done (one thread: +1-3 % at N =
   /// 16 000, docs/performance.md "Session 15"); the results are the same bits, but until that
   /// next step the state is half a step ahead (mid_step(); the calls that read or change the
   /// state throw std::logic_error then).
@@ -119,8 +130,9 @@ class System {
     // The next step's first kick and drift inside the loop (detail::KickParams::ahead).
     void (*ahead)(void* ctx, std::uint32_t a, std::uint32_t b) = nullptr;
     void* ahead_ctx = nullptr;
-    bool* ahead_done = nullptr;
   };
+  /// Where this state's first kick + drift looks and writes besides the particles.
+  detail::DriftTargets drift_targets();
   /// Contact forces of the current state.
   void compute_forces(const ForcePass& pass);
   /// Forces of the current state without advancing the contact history (state restored).

@@ -565,33 +565,36 @@ void Experiment::tilt_loop() {
     const bool resting = holding || sys_.time < rest_until_;
     const std::uint64_t next_tilt = tilt_steps_ + (resting ? 0 : 1);
     const double alpha_next = alpha_at(next_tilt);
-    // Whether anything below reads the state after this step (the same tests on the values the
-    // step leaves: step_count + 1, time + dt, alpha_next), or the loop ends: if not, the step may
-    // do the next one's first kick and drift already (System::step, next_is_step; same bits).
+    // What looks at the state after this step, decided on the values the step leaves (step
+    // count + 1, time + dt: the same operation as the step's, alpha_next) before it runs: when
+    // nothing does and the loop goes on, the step may do the next one's first kick and drift
+    // already (System::step, next_is_step; the same bits).
     const std::uint64_t count_after = sys_.step_count + 1;
     const double time_after = sys_.time + sys_.dt;
-    const bool observed = count_after % 50 == 0 || count_after % 256 == 0 ||
-                          time_after >= next_sample_t_ || alpha_next >= next_sample_a_ ||
-                          (snap_a_ > 0 && alpha_next >= next_snap_a_) ||
-                          (snap_t_ > 0 && time_after >= next_snap_t_) ||
-                          !(next_tilt < total_tilt_steps || held_steps_ < hold_steps_);
-    sys_.step(model_.gravity(alpha_next), !observed);
+    const bool checks = count_after % 50 == 0;
+    const bool sampling = time_after >= next_sample_t_ || alpha_next >= next_sample_a_;
+    const bool snapping =
+        (snap_a_ > 0 && alpha_next >= next_snap_a_) || (snap_t_ > 0 && time_after >= next_snap_t_);
+    const bool housekeeping = count_after % 256 == 0;  // interrupt, checkpoint, progress
+    const bool last = !(next_tilt < total_tilt_steps || held_steps_ < hold_steps_);
+    sys_.step(model_.gravity(alpha_next),
+              !(checks || sampling || snapping || housekeeping || last));
     tilt_steps_ = next_tilt;
     alpha_ = alpha_next;
     ++steps_this_session_;
-    if (sys_.step_count % 50 == 0) {
+    if (checks) {
       if (leaving_) check_leaving();
       check_stability();
     }
-    if (sys_.time >= next_sample_t_ || alpha_ >= next_sample_a_) sample();
-    if ((snap_a_ > 0 && alpha_ >= next_snap_a_) || (snap_t_ > 0 && sys_.time >= next_snap_t_)) {
+    if (sampling) sample();
+    if (snapping) {
       snapshot("interval");
       if (snap_a_ > 0)
         while (next_snap_a_ <= alpha_) next_snap_a_ += snap_a_;
       if (snap_t_ > 0)
         while (next_snap_t_ <= sys_.time) next_snap_t_ += snap_t_;
     }
-    if (sys_.step_count % 256 == 0) {
+    if (housekeeping) {
       test_interrupt_hook(sys_.step_count);  // test hook, see its definition
       if (interrupt_requested()) {
         checkpoint_with_log();
