@@ -31,7 +31,7 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   chunks = static_cast<int>(std::clamp<std::size_t>(n / 16, 1, most));
   if (nl.offset.size() != n + 1) chunks = 1;  // no list for these particles
   band.clear(), band_list.clear(), slot_begin.clear(), defer_slot.clear(), defer_entry.clear();
-  slots.clear(), own.clear();
+  slots.clear(), own.clear(), first.clear();
   if (chunks <= 1) {
     chunks = 1;
     return;
@@ -83,15 +83,28 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
     if (band_begin[c + 1] > band_begin[c])
       kick_begin[c] = std::min((band_list[band_begin[c + 1] - 1] + 16) & ~7u, row_begin[c + 1]);
   }
-  // Slots: every entry whose partner is a band particle, grouped by partner in row order.
+  // Deferred entries: every entry whose partner is a band particle. Those of the partner's first
+  // contributing chunk sum into `first`; the others get slots, grouped by partner in row order.
   auto band_index = [&](std::uint32_t k) {
-    return static_cast<std::size_t>(std::lower_bound(band_list.begin(), band_list.end(), k) -
-                                    band_list.begin());
+    return static_cast<std::uint32_t>(std::lower_bound(band_list.begin(), band_list.end(), k) -
+                                      band_list.begin());
   };
-  slot_begin.assign(band_list.size() + 1, 0);
-  for (std::uint32_t e = 0; e < off[n]; ++e)
-    if (band[partner[e]]) ++slot_begin[band_index(partner[e]) + 1];
-  for (std::size_t b = 0; b < band_list.size(); ++b) slot_begin[b + 1] += slot_begin[b];
+  const auto B = static_cast<std::uint32_t>(band_list.size());
+  constexpr std::uint32_t unset = ~std::uint32_t{0};
+  std::vector<std::uint32_t> first_chunk(B, unset);
+  std::vector<std::uint32_t> row_chunk_of(n);
+  for (std::size_t k = 0; k < C; ++k)
+    for (std::uint32_t r = row_begin[k]; r < row_begin[k + 1]; ++r)
+      row_chunk_of[r] = static_cast<std::uint32_t>(k);
+  slot_begin.assign(B + 1, 0);
+  for (std::uint32_t r = 0; r < n; ++r)
+    for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
+      if (band[partner[e]]) {
+        const std::uint32_t b = band_index(partner[e]);
+        if (first_chunk[b] == unset) first_chunk[b] = row_chunk_of[r];
+        if (first_chunk[b] != row_chunk_of[r]) ++slot_begin[b + 1];
+      }
+  for (std::uint32_t b = 0; b < B; ++b) slot_begin[b + 1] += slot_begin[b];
   std::vector<std::uint32_t> fill(slot_begin.begin(), slot_begin.end() - 1);
   defer_begin.assign(C + 1, 0);
   std::size_t c = 0;
@@ -100,15 +113,16 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
       defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
     for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
       if (band[partner[e]]) {
-        defer_slot.push_back(fill[band_index(partner[e])]++);
+        const std::uint32_t b = band_index(partner[e]);
+        defer_slot.push_back(first_chunk[b] == row_chunk_of[r] ? first_bit | b : fill[b]++);
         defer_entry.push_back(e);
       }
   }
   while (c <= C) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
   slots.resize(slot_begin.back());
-  own.resize(band_list.size());
+  own.resize(B);
+  first.assign(B, RowSum{});
   // Phase B pieces: equal shares of (slots + 2 per band particle: its sum, walls and kick).
-  const std::size_t B = band_list.size();
   const double gather_total = static_cast<double>(slot_begin[B]) + 2.0 * static_cast<double>(B);
   gather_begin.assign(C + 1, static_cast<std::uint32_t>(B));
   gather_begin[0] = 0;

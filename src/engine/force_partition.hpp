@@ -50,10 +50,18 @@ struct ForcePartition {
   std::vector<std::uint32_t> gather_row;    // chunks + 1, particle boundaries of the pieces
   std::vector<std::uint32_t> gather_wall;   // chunks, into the wall list
   std::vector<std::uint32_t> slot_begin;    // band_list.size() + 1: slots of each band particle
-  std::vector<std::uint32_t> defer_slot;    // per deferred entry, in entry order: its slot
-  std::vector<std::uint32_t> defer_entry;   // per deferred entry, in entry order: the entry
+  // Per deferred entry, in entry order: its slot, or first_bit | b when its row lies in the
+  // first chunk that contributes to band particle b (whose rows all come before the other
+  // contributors' in row order): then the entry's share is summed straight into first[b], the
+  // serial sum's beginning, and needs no slot (the gather starts from first[b]). Two threads,
+  // N = 16 000: about half the deferred entries; those are the ones the other core would read.
+  std::vector<std::uint32_t> defer_slot;
+  static constexpr std::uint32_t first_bit = std::uint32_t{1} << 31;
+  std::vector<std::uint32_t> defer_entry;  // per deferred entry, in entry order: the entry
   std::vector<DeferredContribution> slots;
-  std::vector<RowSum> own;  // per band particle
+  std::vector<RowSum> own;    // per band particle
+  std::vector<RowSum> first;  // per band particle: its first contributing chunk's sum; zero
+                              // between loops
   // The batched fill's records (engine/batch_fill.hpp), per particle, of this step; used when
   // `records` (set by the force loop from wants_records).
   std::vector<PosR> posr;  // (x, y, z, R)

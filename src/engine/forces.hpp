@@ -11,9 +11,12 @@
 ///    increasing i, then its own row, then its walls (in wall-list order);
 ///  - threaded: rows are split into contiguous chunks (ForcePartition, rebuilt after every
 ///    neighbour build). A particle that receives a contribution from a row of an earlier chunk is
-///    a "band" particle: every contribution to it is stored per entry ("deferred") and gathered
-///    after a barrier in row order, followed by its own row sum — the serial order again. All
-///    other contributions scatter directly, since they come from the thread's own rows only.
+///    a "band" particle: the contributions of the first chunk that has it as a partner are
+///    summed in place (ForcePartition::first: those rows come first in row order, so this is the
+///    serial sum's beginning), every later one is stored per entry ("deferred"), and after a
+///    barrier the gather continues that sum with the stored ones in row order, then its own row
+///    sum — the serial order again. All other contributions scatter directly, since they come
+///    from the thread's own rows only.
 ///
 /// Walls and the second half kick of velocity Verlet are done per particle as soon as its pair
 /// force is complete (right after its row, or after the gather for band particles): rows k > i
@@ -65,12 +68,14 @@ struct KickParams {
   bool freeze = false;
   bool zeroed = false;  // the force and torque arrays are zero already (System::step's drift)
   bool records_fresh = false;  // part.posr/kinr hold this state (System::step's drift wrote them)
-  // The next step's first kick and drift of particles [a, b), called by the one-chunk batched
-  // loop for runs of finished rows right after their second kick (their data are then in
-  // cache; no later row of a half list reads them); other loops do not call it (System::step,
-  // next_is_step, counts the particles it got). The same operations as the drift pass of the
-  // next step: the same bits.
-  void (*ahead)(void* ctx, std::uint32_t a, std::uint32_t b) = nullptr;
+  // The next step's first kick and drift of particles [a, b), called by the batched loop for
+  // runs of finished rows right after their second kick (their data are then in cache; no later
+  // row of a half list reads them, nor does another chunk's row: those read band particles
+  // only), and, with chunks, by phase B for the particles it kicked. `slot`: the chunk (phase
+  // A) or the piece (phase B), distinct among the calls that run at the same time. The scalar
+  // loop does not call it (System::step, next_is_step, counts the particles it got: all or
+  // none). The same operations as the drift pass of the next step: the same bits.
+  void (*ahead)(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b) = nullptr;
   void* ahead_ctx = nullptr;
 };
 
@@ -264,6 +269,7 @@ struct PairLoop {
     [[maybe_unused]] const std::uint32_t* __restrict band_list = part.band_list.data();
     [[maybe_unused]] const std::uint32_t* __restrict defer_slot = part.defer_slot.data();
     [[maybe_unused]] DeferredContribution* __restrict slots = part.slots.data();
+    [[maybe_unused]] RowSum* __restrict first = part.first.data();
     std::uint32_t bc = band0, dc = defer0, w = wall0;
 
     std::uint64_t touching = 0, sliding = 0, bridges = 0, bonds = 0, active = 0;
@@ -306,11 +312,22 @@ struct PairLoop {
         }
         if constexpr (Parallel) {
           if (band[j]) {
-            DeferredContribution& s = slots[defer_slot[dc++]];
-            s.active = hit;
+            const std::uint32_t slot = defer_slot[dc++];
+            if (slot & ForcePartition::first_bit) {
+              if (hit) {
+                RowSum& q = first[slot & ~ForcePartition::first_bit];
+                q.f[0] -= out.force.x, q.f[1] -= out.force.y, q.f[2] -= out.force.z;
+                q.t[0] += rj * out.arm.x, q.t[1] += rj * out.arm.y, q.t[2] += rj * out.arm.z;
+              }
+            } else {
+              DeferredContribution& s = slots[slot];
+              s.active = hit;
+              if (hit) {
+                s.f[0] = out.force.x, s.f[1] = out.force.y, s.f[2] = out.force.z;
+                s.t[0] = rj * out.arm.x, s.t[1] = rj * out.arm.y, s.t[2] = rj * out.arm.z;
+              }
+            }
             if (!hit) continue;
-            s.f[0] = out.force.x, s.f[1] = out.force.y, s.f[2] = out.force.z;
-            s.t[0] = rj * out.arm.x, s.t[1] = rj * out.arm.y, s.t[2] = rj * out.arm.z;
           }
         }
         if (!hit) continue;
@@ -420,7 +437,7 @@ struct PairLoop {
         hist[e] = Vec3{};
       }
       if constexpr (Parallel) {
-        if (out & (slot != no_slot)) slots[slot].active = 0;
+        if (out & ((slot & ForcePartition::first_bit) == 0)) slots[slot].active = 0;
       }
       li.e[c] = e, li.j[c] = j, li.r[c] = r;
       if constexpr (Parallel) li.slot[c] = slot;
@@ -467,7 +484,7 @@ struct PairLoop {
           while (lane < c && li.e[lane] < de[dc]) ++lane;
           if (lane < c && li.e[lane] == de[dc]) {
             li.slot[lane] = defer_slot[dc];
-          } else {
+          } else if ((defer_slot[dc] & ForcePartition::first_bit) == 0) {
             slots[defer_slot[dc]].active = 0;
           }
         }
@@ -522,7 +539,8 @@ struct PairLoop {
                     double* __restrict fy, double* __restrict fz, double* __restrict tx,
                     double* __restrict ty, double* __restrict tz, RowSum* __restrict packed,
                     Vec3* __restrict hist, std::uint8_t* __restrict flg,
-                    [[maybe_unused]] DeferredContribution* __restrict slots, bool freeze) {
+                    [[maybe_unused]] DeferredContribution* __restrict slots,
+                    [[maybe_unused]] RowSum* __restrict first, bool freeze) {
     if (n == 0) return;
     // The own-row sums run in registers: lanes come in entry order, so a row's lanes are
     // consecutive and its sum is (((a + f_1) + f_2) + ...) exactly as with a sum in memory, but
@@ -551,11 +569,18 @@ struct PairLoop {
       a.f[0] = s01[0], a.f[1] = s01[1], a.f[2] = s2t[0];
       a.t[0] = s2t[1], a.t[1] = s45[0], a.t[2] = s45[1];
       if constexpr (Parallel) {
-        if (li.slot[c] != no_slot) {
-          DeferredContribution& s = slots[li.slot[c]];
-          s.active = b.hit[c] != 0;
-          s.f[0] = f0, s.f[1] = f1, s.f[2] = f2;
-          s.t[0] = b.tjx[c], s.t[1] = b.tjy[c], s.t[2] = b.tjz[c];
+        const std::uint32_t slot = li.slot[c];
+        if (slot != no_slot) {
+          if (slot & ForcePartition::first_bit) {  // (a lane that did not hit adds zeros)
+            RowSum& q = first[slot & ~ForcePartition::first_bit];
+            q.f[0] -= f0, q.f[1] -= f1, q.f[2] -= f2;
+            q.t[0] += b.tjx[c], q.t[1] += b.tjy[c], q.t[2] += b.tjz[c];
+          } else {
+            DeferredContribution& s = slots[slot];
+            s.active = b.hit[c] != 0;
+            s.f[0] = f0, s.f[1] = f1, s.f[2] = f2;
+            s.t[0] = b.tjx[c], s.t[1] = b.tjy[c], s.t[2] = b.tjz[c];
+          }
           continue;
         }
       }
@@ -576,8 +601,8 @@ struct PairLoop {
   /// batch's complete rows are finished: own sum added (or stored, band rows), walls, kick.
   void rows_batched(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
                     std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
-                    std::uint32_t defer0, std::uint32_t kick0, ChunkStats& st, batch::PairBatch& b,
-                    batch::WallBatch& wb) const {
+                    std::uint32_t defer0, std::uint32_t kick0, std::size_t slot, ChunkStats& st,
+                    batch::PairBatch& b, batch::WallBatch& wb) const {
     using K = batch::KernelOf<Law>;
     const batch::LawParams lp = batch::law_params(law, cp);
     LaneIndex li;
@@ -586,8 +611,9 @@ struct PairLoop {
     RowSum* const packed = part.pack_sums ? part.packed.data() : nullptr;
     FillCursor cur{row0, row0 < row1 ? nl.offset[row0] : 0, defer0};
     std::uint32_t w = wall0, bc = band0;
-    [[maybe_unused]] std::uint32_t ahead_from = row0;
-    [[maybe_unused]] constexpr std::uint32_t ahead_run = 256;
+    // (rows before kick0 are kicked, and drifted ahead, in phase B)
+    std::uint32_t ahead_from = std::max(row0, kick0);
+    constexpr std::uint32_t ahead_run = 256;
     while (cur.i < row1) {
       const std::uint32_t base = cur.i;
       const std::size_t nlanes = fill(cur, row1, b, li);
@@ -595,11 +621,12 @@ struct PairLoop {
         batch::evaluate<K>(lp, b, nlanes);
         if (packed != nullptr)
           apply<true>(nlanes, b, li, li.acc, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr,
-                      packed, nl.xi.data(), nl.flags.data(), part.slots.data(), kick.freeze);
+                      packed, nl.xi.data(), nl.flags.data(), part.slots.data(), part.first.data(),
+                      kick.freeze);
         else
           apply<false>(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(),
                        p.ty.data(), p.tz.data(), nullptr, nl.xi.data(), nl.flags.data(),
-                       part.slots.data(), kick.freeze);
+                       part.slots.data(), part.first.data(), kick.freeze);
       }
       // Rows [base, cur.i) are complete; row cur.i may have begun (a row longer than a batch).
       for (std::uint32_t i = base; i < cur.i; ++i) {
@@ -623,22 +650,19 @@ struct PairLoop {
       // (rows before kick0, band particles among them: gather_band)
       const std::uint32_t k0 = std::max(base, kick0);
       if (kick.on && k0 < cur.i) half_kick_range(k0, cur.i, kick.h, kick.g, ka);
-      if constexpr (!Parallel) {
-        // (in runs of at least ahead_run particles: a call per batch costs more than it saves
-        // at small N)
-        if (kick.ahead != nullptr && cur.i >= ahead_from + ahead_run) {
-          kick.ahead(kick.ahead_ctx, ahead_from, cur.i);
-          ahead_from = cur.i;
-        }
+      // (in runs of at least ahead_run particles: a call per batch costs more than it saves at
+      // small N)
+      if (kick.ahead != nullptr && cur.i >= ahead_from + ahead_run) {
+        kick.ahead(kick.ahead_ctx, slot, ahead_from, cur.i);
+        ahead_from = cur.i;
       }
       if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
         li.acc[0] = li.acc[cur.i - base];  // carry the cut row's partial sums
         li.acc[cur.i - base] = RowSum{};
       }
     }
-    if constexpr (!Parallel) {
-      if (kick.ahead != nullptr && ahead_from < row1) kick.ahead(kick.ahead_ctx, ahead_from, row1);
-    }
+    if (kick.ahead != nullptr && ahead_from < row1)
+      kick.ahead(kick.ahead_ctx, slot, ahead_from, row1);
     st.touching += b.touching;
     st.sliding += b.sliding;
     st.bridges += b.bridges;
@@ -702,12 +726,12 @@ struct PairLoop {
   /// Rows [row0, row1) with the batched loop when the law has a SIMD form.
   void run_rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0, std::uint32_t wall1,
                 std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0, std::uint32_t kick0,
-                ChunkStats& st) const {
+                std::size_t slot, ChunkStats& st) const {
     if constexpr (batch::BatchOf<Law>::supported) {
       // Zeroed: the tail lanes of a first batch are computed on zeros.
       auto b = std::make_unique<batch::PairBatch>();
       auto wb = std::make_unique<batch::WallBatch>();
-      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, kick0, st, *b, *wb);
+      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, kick0, slot, st, *b, *wb);
     } else {
       rows(row0, row1, wall0, wall1, band0, band1, defer0, kick0, st);
     }
@@ -715,13 +739,19 @@ struct PairLoop {
 
   /// Piece g of phase B (ForcePartition::gather_begin): its band particles' deferred
   /// contributions in row order, own row, walls and kick; then the kick of the rows that phase A
-  /// left to phase B (before part.kick_begin[c] in chunk c) among its particles.
+  /// left to phase B (before part.kick_begin[c] in chunk c) among its particles; with
+  /// kick.ahead (batched laws: phase A drifted the other particles), the next step's first kick
+  /// and drift of all those.
   void gather_band(std::size_t g, ChunkStats& st) const {
     std::uint32_t w = part.gather_wall[g];
     const auto wall_end = static_cast<std::uint32_t>(nl.wall_particle.size());
     for (std::uint32_t b = part.gather_begin[g]; b < part.gather_begin[g + 1]; ++b) {
       const std::uint32_t k = part.band_list[b];
-      double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+      // (the first contributing chunk's entries, summed from +0 in row order: the beginning of
+      // the serial sum)
+      RowSum& q = part.first[b];
+      double f0 = q.f[0], f1 = q.f[1], f2 = q.f[2], t0 = q.t[0], t1 = q.t[1], t2 = q.t[2];
+      q = RowSum{};
       for (std::uint32_t s = part.slot_begin[b]; s < part.slot_begin[b + 1]; ++s) {
         const DeferredContribution& d = part.slots[s];
         if (!d.active) continue;
@@ -739,6 +769,14 @@ struct PairLoop {
       for (std::uint32_t i = std::max(lo, part.row_begin[c]); i < std::min(hi, part.kick_begin[c]);
            ++i)
         if (!part.band[i]) kick_one(i);
+    if constexpr (batch::BatchOf<Law>::supported) {
+      if (kick.ahead != nullptr)
+        for (std::size_t c = 0; c < static_cast<std::size_t>(part.chunks); ++c) {
+          const std::uint32_t a = std::max(lo, part.row_begin[c]);
+          const std::uint32_t e = std::min(hi, part.kick_begin[c]);
+          if (a < e) kick.ahead(kick.ahead_ctx, g, a, e);
+        }
+    }
   }
 };
 
@@ -768,7 +806,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
     if (!kick.zeroed) loop.zero(0, n);
-    loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, cs[0]);
+    loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, 0, cs[0]);
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
     const int chunks = part.chunks;
@@ -779,7 +817,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
       if (!kick.zeroed) loop.zero(part.row_begin[u], part.row_begin[u + 1]);
       loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
                     part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
-                    part.defer_begin[u], part.kick_begin[u], cs[u]);
+                    part.defer_begin[u], part.kick_begin[u], u, cs[u]);
       part.busy[u].seconds +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     });

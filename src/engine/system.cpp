@@ -240,20 +240,37 @@ detail::DriftTargets System::drift_targets() {
 
 namespace {
 /// The next step's first kick and drift, as System::step's drift pass does them, range by range
-/// (the force loop's callback, detail::KickParams::ahead).
+/// (the force loop's callback, detail::KickParams::ahead), with an accumulator per slot (chunk
+/// or phase-B piece; the calls of one phase run at once, on different slots).
 struct AheadDrift {
   Particles* p = nullptr;
   double dt = 0.0;
   Vec3 g{};
   detail::DriftTargets to;
-  double max_d2 = 0.0;
-  std::size_t drifted = 0;  // particles done; all of them: the next step skips its drift pass
-  static void run(void* ctx, std::uint32_t a, std::uint32_t b) {
+  struct alignas(64) Slot {
+    double max_d2 = 0.0;
+    std::size_t drifted = 0;  // particles done
+  };
+  std::vector<Slot> slots;
+  static void run(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b) {
     AheadDrift& h = *static_cast<AheadDrift*>(ctx);
     const double m =
         kick_drift(*h.p, a, b, h.dt, h.g, h.to.bx, h.to.by, h.to.bz, h.to.posr, h.to.kinr);
-    h.max_d2 = std::max(h.max_d2, m);
-    h.drifted += b - a;
+    Slot& s = h.slots[slot];
+    s.max_d2 = std::max(s.max_d2, m);
+    s.drifted += b - a;
+  }
+  /// Particles drifted: all of them (the next step skips its drift pass) or none (the loop
+  /// did not call run: a law without a SIMD form).
+  std::size_t drifted() const {
+    std::size_t d = 0;
+    for (const Slot& s : slots) d += s.drifted;
+    return d;
+  }
+  double max_d2() const {
+    double m = 0.0;
+    for (const Slot& s : slots) m = std::max(m, s.max_d2);
+    return m;
   }
 };
 }  // namespace
@@ -307,19 +324,26 @@ void System::step(const Vec3& gravity_next, bool next_is_step) {
   contact.dt = dt;
   gravity_ = gravity_next;
   ForcePass pass{.kick = true, .zeroed = true, .records_fresh = posr != nullptr};
-  // With next_is_step, one thread: the next step's first kick (with gravity_next, as that step
-  // would give it) and drift inside this force loop, against the list as it stands after this
-  // step's rebuild, as the next step's drift pass would have them.
+  // With next_is_step: the next step's first kick (with gravity_next, as that step would give
+  // it) and drift inside this force loop, against the list as it stands after this step's
+  // rebuild, as the next step's drift pass would have them.
   AheadDrift ahead;
-  if (next_is_step && t == 1) {
-    ahead = AheadDrift{&p, dt, gravity_, drift_targets()};
+  if (next_is_step) {
+    ahead = AheadDrift{&p, dt, gravity_, drift_targets(),
+                       std::vector<AheadDrift::Slot>(static_cast<std::size_t>(t))};
     pass.ahead = &AheadDrift::run;
     pass.ahead_ctx = &ahead;
   }
   compute_forces(pass);
-  if (pass.ahead != nullptr && ahead.drifted == n) {
-    ahead_ = true;
-    ahead_d2_ = ahead.max_d2;
+  if (pass.ahead != nullptr) {
+    const std::size_t d = ahead.drifted();
+    if (d != 0 && d != n)
+      throw std::logic_error("System::step: the force loop drifted " + std::to_string(d) + " of " +
+                             std::to_string(n) + " particles ahead (internal error)");
+    if (d == n) {
+      ahead_ = true;
+      ahead_d2_ = ahead.max_d2();
+    }
   }
   time += dt;
   ++step_count;

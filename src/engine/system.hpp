@@ -80,7 +80,8 @@ class System {
   /// next_is_step: the caller's next use of this System is another step(), nothing reads or
   /// changes its state in between. The step may then do the next step's first kick and drift
   /// inside its force loop, particle by particle as each is done (one thread: +1-3 % at N =
-  /// 16 000, docs/performance.md "Session 15"); the results are the same bits, but until that
+  /// 16 000, docs/performance.md "Session 15"; with threads, each drifts the particles it
+  /// kicked, in phase A or B); the results are the same bits, but until that
   /// next step the state is half a step ahead (mid_step(); the calls that read or change the
   /// state throw std::logic_error then).
   void step(const Vec3& gravity_next, bool next_is_step = false);
@@ -128,7 +129,7 @@ class System {
     bool zeroed = false;  // the force arrays are zero already (step's drift cleared them)
     bool records_fresh = false;  // step's drift wrote the batched fill's records (ForcePartition)
     // The next step's first kick and drift inside the loop (detail::KickParams::ahead).
-    void (*ahead)(void* ctx, std::uint32_t a, std::uint32_t b) = nullptr;
+    void (*ahead)(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b) = nullptr;
     void* ahead_ctx = nullptr;
   };
   /// Where this state's first kick + drift looks and writes besides the particles.

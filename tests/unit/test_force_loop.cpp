@@ -368,10 +368,14 @@ TEST(ForceLoop, the_band_gather_is_split_in_pieces_of_equal_work) {
 // give the same bits as the drift pass of the next step; in between, the state is half a step
 // ahead and the calls that read it refuse.
 TEST(StepAhead, the_next_drift_inside_the_force_loop_gives_the_same_bits) {
-  for (const bool wet : {false, true}) {
+  // b fuses with 1, 2 and 3 threads (chunks: phase A drifts the rows it kicks, phase B the band
+  // and the rows it kicks), a steps whole on one thread.
+  for (const auto& [wet, threads] : std::vector<std::pair<bool, int>>{
+           {false, 1}, {true, 1}, {false, 2}, {true, 2}, {false, 3}}) {
     System a, b;
     make_dense_pile(a);
     make_dense_pile(b);
+    b.threads = threads;
     if (wet) {
       CapillaryInputs in;
       in.range_ref_fraction = 0.1;
@@ -399,12 +403,14 @@ TEST(StepAhead, the_next_drift_inside_the_force_loop_gives_the_same_bits) {
            {&Particles::x, &Particles::y, &Particles::z, &Particles::vx, &Particles::vy,
             &Particles::vz, &Particles::wx, &Particles::wy, &Particles::wz, &Particles::fx,
             &Particles::fy, &Particles::fz, &Particles::tx, &Particles::ty, &Particles::tz})
-        ASSERT_TRUE(same_bytes(a.particles.*member, b.particles.*member)) << wet << " " << k;
-      ASSERT_TRUE(same_bytes(a.neighbors.xi, b.neighbors.xi)) << wet << " " << k;
-      ASSERT_TRUE(same_bytes(a.neighbors.flags, b.neighbors.flags)) << wet << " " << k;
+        ASSERT_TRUE(same_bytes(a.particles.*member, b.particles.*member))
+            << wet << " " << threads << " " << k;
+      ASSERT_TRUE(same_bytes(a.neighbors.xi, b.neighbors.xi)) << wet << " " << threads << " " << k;
+      ASSERT_TRUE(same_bytes(a.neighbors.flags, b.neighbors.flags))
+          << wet << " " << threads << " " << k;
       EXPECT_EQ(a.kinetic_energy(), b.kinetic_energy());
     }
-    EXPECT_GT(fused, 300u);  // the one-thread batched loop fused them
+    EXPECT_GT(fused, 300u) << threads;  // the batched loop fused them
     EXPECT_GT(compared, 40u);
     EXPECT_EQ(a.step_count, b.step_count);
   }
