@@ -74,8 +74,12 @@ struct KickParams {
   // only), and, with chunks, by phase B for the particles it kicked. `slot`: the chunk (phase
   // A) or the piece (phase B), distinct among the calls that run at the same time. The scalar
   // loop does not call it (System::step, next_is_step, counts the particles it got: all or
-  // none). The same operations as the drift pass of the next step: the same bits.
-  void (*ahead)(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b) = nullptr;
+  // none). The same operations as the drift pass of the next step: the same bits. The batched
+  // loop leaves the rows' second half kick to it (kick_twice: that kick, then the next step's
+  // first, in one pass over the particles; one thread, N = 16 000: the kick's own pass was 3 %
+  // of the step); phase B kicks its particles itself (kick_twice false).
+  void (*ahead)(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b,
+                bool kick_twice) = nullptr;
   void* ahead_ctx = nullptr;
 };
 
@@ -649,11 +653,12 @@ struct PairLoop {
       walls_batched(base, cur.i, w, wall1, wb, lp);
       // (rows before kick0, band particles among them: gather_band)
       const std::uint32_t k0 = std::max(base, kick0);
-      if (kick.on && k0 < cur.i) half_kick_range(k0, cur.i, kick.h, kick.g, ka);
+      if (kick.on && k0 < cur.i && kick.ahead == nullptr)
+        half_kick_range(k0, cur.i, kick.h, kick.g, ka);
       // (in runs of at least ahead_run particles: a call per batch costs more than it saves at
       // small N)
       if (kick.ahead != nullptr && cur.i >= ahead_from + ahead_run) {
-        kick.ahead(kick.ahead_ctx, slot, ahead_from, cur.i);
+        kick.ahead(kick.ahead_ctx, slot, ahead_from, cur.i, kick.on);
         ahead_from = cur.i;
       }
       if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
@@ -662,7 +667,7 @@ struct PairLoop {
       }
     }
     if (kick.ahead != nullptr && ahead_from < row1)
-      kick.ahead(kick.ahead_ctx, slot, ahead_from, row1);
+      kick.ahead(kick.ahead_ctx, slot, ahead_from, row1, kick.on);
     st.touching += b.touching;
     st.sliding += b.sliding;
     st.bridges += b.bridges;
@@ -774,7 +779,7 @@ struct PairLoop {
         for (std::size_t c = 0; c < static_cast<std::size_t>(part.chunks); ++c) {
           const std::uint32_t a = std::max(lo, part.row_begin[c]);
           const std::uint32_t e = std::min(hi, part.kick_begin[c]);
-          if (a < e) kick.ahead(kick.ahead_ctx, g, a, e);
+          if (a < e) kick.ahead(kick.ahead_ctx, g, a, e, false);
         }
     }
   }

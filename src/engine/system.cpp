@@ -4,6 +4,7 @@
 #include <numeric>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include "core/parallel.hpp"
 #include "core/thread_team.hpp"
@@ -128,18 +129,30 @@ kick_drift_range(std::size_t a, std::size_t b, double dt, Vec3 g, double* __rest
                  const double* __restrict inv_inertia, const float* __restrict bx,
                  const float* __restrict by, const float* __restrict bz,
                  const double* __restrict radius, const double* __restrict mass,
-                 PosR* __restrict posr, KinR* __restrict kinr) {
+                 PosR* __restrict posr, KinR* __restrict kinr, bool kick_twice) {
   const double h = 0.5 * dt;
-  detail::for_each_inverse(
-      a, b, inv_mass, inv_inertia, mass,
-      radius, [&](std::size_t i, double im, double ii) __attribute__((always_inline)) {
-        detail::half_kick(h, g, im, ii, vx[i], vy[i], vz[i], wx[i], wy[i], wz[i], fx[i], fy[i],
-                          fz[i], tx[i], ty[i], tz[i]);
-        x[i] += dt * vx[i];
-        y[i] += dt * vy[i];
-        z[i] += dt * vz[i];
-        fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
-      });
+  // kick_twice: the last step's second half kick first, with the same forces and gravity (the
+  // force loop left it to this pass: System::step, next_is_step), then this step's first; two
+  // kicks one after the other, as the two passes would do them.
+  const auto pass = [&](auto twice) __attribute__((always_inline)) {
+    detail::for_each_inverse(
+        a, b, inv_mass, inv_inertia, mass,
+        radius, [&](std::size_t i, double im, double ii) __attribute__((always_inline)) {
+          if constexpr (decltype(twice)::value)
+            detail::half_kick(h, g, im, ii, vx[i], vy[i], vz[i], wx[i], wy[i], wz[i], fx[i], fy[i],
+                              fz[i], tx[i], ty[i], tz[i]);
+          detail::half_kick(h, g, im, ii, vx[i], vy[i], vz[i], wx[i], wy[i], wz[i], fx[i], fy[i],
+                            fz[i], tx[i], ty[i], tz[i]);
+          x[i] += dt * vx[i];
+          y[i] += dt * vy[i];
+          z[i] += dt * vz[i];
+          fx[i] = fy[i] = fz[i] = tx[i] = ty[i] = tz[i] = 0.0;
+        });
+  };
+  if (kick_twice)
+    pass(std::true_type{});
+  else
+    pass(std::false_type{});
   if (posr != nullptr)  // the batched fill's records (engine/batch_fill.hpp)
     batch_fill::write_records({x, y, z, vx, vy, vz, wx, wy, wz, mass, radius}, a, b, posr, kinr);
   double m = 0.0;
@@ -202,14 +215,15 @@ void detail::half_kick_range(std::size_t a, std::size_t b, double h, const Vec3&
 namespace {
 
 double kick_drift(Particles& p, std::size_t a, std::size_t b, double dt, const Vec3& g,
-                  const float* bx, const float* by, const float* bz, PosR* posr, KinR* kinr) {
+                  const float* bx, const float* by, const float* bz, PosR* posr, KinR* kinr,
+                  bool kick_twice = false) {
   const bool stored = !p.computes_inverses();
   return kick_drift_range(a, b, dt, g, p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(),
                           p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.fx.data(),
                           p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data(),
                           stored ? p.inv_mass.data() : nullptr,
                           stored ? p.inv_inertia.data() : nullptr, bx, by, bz, p.radius.data(),
-                          p.mass.data(), posr, kinr);
+                          p.mass.data(), posr, kinr, kick_twice);
 }
 
 }  // namespace
@@ -252,10 +266,10 @@ struct AheadDrift {
     std::size_t drifted = 0;  // particles done
   };
   std::vector<Slot> slots;
-  static void run(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b) {
+  static void run(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b, bool kick_twice) {
     AheadDrift& h = *static_cast<AheadDrift*>(ctx);
-    const double m =
-        kick_drift(*h.p, a, b, h.dt, h.g, h.to.bx, h.to.by, h.to.bz, h.to.posr, h.to.kinr);
+    const double m = kick_drift(*h.p, a, b, h.dt, h.g, h.to.bx, h.to.by, h.to.bz, h.to.posr,
+                                h.to.kinr, kick_twice);
     Slot& s = h.slots[slot];
     s.max_d2 = std::max(s.max_d2, m);
     s.drifted += b - a;

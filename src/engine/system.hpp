@@ -129,7 +129,8 @@ class System {
     bool zeroed = false;  // the force arrays are zero already (step's drift cleared them)
     bool records_fresh = false;  // step's drift wrote the batched fill's records (ForcePartition)
     // The next step's first kick and drift inside the loop (detail::KickParams::ahead).
-    void (*ahead)(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b) = nullptr;
+    void (*ahead)(void* ctx, std::size_t slot, std::uint32_t a, std::uint32_t b,
+                  bool kick_twice) = nullptr;
     void* ahead_ctx = nullptr;
   };
   /// Where this state's first kick + drift looks and writes besides the particles.
