@@ -533,6 +533,12 @@ void Experiment::begin_tilt() {
   t_tilt0_ = sys_.time;
   tilt_steps_ = 0;
   alpha_ = alpha_start_;
+  // The tilt starts in the spatial order (neighbours near in memory): a packing leaves the order
+  // of its last re-sort, and a pile at rest rebuilds its list too seldom to reach the next one
+  // soon (paper-dry from a settled packing, two threads: 3.92 against 3.78·10⁷ particle-steps/s;
+  // docs/performance.md "Session 16"). Before the checkpoint that follows, so a resumed run has
+  // this order too.
+  if (sys_.sort_interval > 0) sys_.sort_spatially();
   sys_.particles.set_reference_positions();
   if (leaving_) {
     double top = 0;
