@@ -3,8 +3,11 @@
 # copies of a settled 16 000-sphere packing), dry and capillary model A (tiltdem; LAMMPS always
 # runs the dry law), 1 and 2 threads / MPI ranks, each case with bench/compare_lammps.sh
 # (--repeat rounds, the codes alternating), then the two-thread speed-up of tiltdem per N and
-# model (median of the two-thread rounds over the median of the one-thread rounds), and whether
-# this run met each SPEC §7 target whose cases it ran.
+# model (median of the two-thread rounds over the median of the one-thread rounds), the dry
+# speed-up again from --repeat interleaved pairs (tiltdem one thread, then two, a minute apart at
+# most: a virtual machine's vCPUs move between host cores, and with them the cost of sharing a
+# cache line, which tiltdem bench prints as the core-to-core round trip of each two-thread run),
+# and whether this run met each SPEC §7 target whose cases it ran.
 #
 #   bench/compare_matrix.sh [--repeat 3] [--sizes "16000 1024000"] [--models "dry capillary"]
 #                           [--threads "1 2"] [--steps-small 2000] [--steps-large 100]
@@ -35,7 +38,7 @@ die() {
   exit 1
 }
 usage() {
-  sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'
   exit "${1:-0}"
 }
 need_value() {
@@ -137,6 +140,42 @@ for n in $sizes; do
       "(SPEC §7 target >= 1.8: $(verdict "$speedup" 1.8))"
   done
 done
+# The dry speed-up from interleaved pairs (one thread, then two), with each pair's round trip.
+speedup_pairs() {
+  local n=$1 tile steps sub r t rate rt line
+  tile=$(tile_of "$n")
+  if [ "$n" -eq 16000 ]; then steps=$steps_small; else steps=$steps_large; fi
+  sub="$dir/$n-dry-speedup"
+  mkdir -p "$sub"
+  local ratios=() trips=()
+  for r in $(seq "$repeat"); do
+    local -A rate_of=()
+    for t in 1 2; do
+      "$tiltdem" bench --n "$n" --tile "$tile" --steps "$steps" --threads "$t" --model dry \
+        --packing-cache "$cache" >"$sub/round$r-${t}t.log" 2>&1 ||
+        die "tiltdem bench failed (log: $sub/round$r-${t}t.log)"
+      line=$(grep -E '^tiltdem: [0-9]+ particles, [0-9]+ steps, [0-9.eE+-]+ particle-steps/s' \
+        "$sub/round$r-${t}t.log") || die "no rate in $sub/round$r-${t}t.log"
+      rate_of[$t]=$(sed -E 's/.* ([0-9.eE+-]+) particle-steps\/s.*/\1/' <<<"$line")
+    done
+    rt=$(sed -nE 's/^  core-to-core round trip ([0-9]+) ns.*/\1/p' "$sub/round$r-2t.log")
+    ratios+=("$(awk -v a="${rate_of[1]}" -v b="${rate_of[2]}" 'BEGIN { printf "%.3f", b / a }')")
+    trips+=("${rt:-?}")
+    echo "  round $r: one thread ${rate_of[1]}, two ${rate_of[2]}: ${ratios[-1]}" \
+      "(round trip ${rt:-?} ns)" >>"$sub/pairs.txt"
+  done
+  local med
+  med=$(printf '%s\n' "${ratios[@]}" | sort -g |
+    awk '{ v[NR] = $1 } END { printf "%.2f", (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }')
+  echo "tiltdem 2 threads / 1 thread, N = $n, dry, $repeat interleaved pairs: $med" \
+    "(per pair $(printf '%s\n' "${ratios[@]}" | sort -g | paste -sd ' '); core-to-core round" \
+    "trips $(printf '%s\n' "${trips[@]}" | paste -sd ' ') ns; SPEC §7 target >= 1.8:" \
+    "$(verdict "$med" 1.8))"
+}
+has_word() { [[ " $1 " == *" $2 "* ]]; }
+if has_word "$thread_list" 1 && has_word "$thread_list" 2 && has_word "$models" dry; then
+  for n in $sizes; do speedup_pairs "$n"; done
+fi
 # The SPEC §7 ratio targets (one thread, N = 16 000), where the matrix has their cases.
 if [ -n "${ratio_of["16000 dry 1"]:-}" ]; then
   r=${ratio_of["16000 dry 1"]}

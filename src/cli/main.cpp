@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -282,6 +283,11 @@ int main(int argc, char** argv) {
         std::printf(", %llu bridges", static_cast<unsigned long long>(r.bridges));
       std::printf("\n  peak RSS %.1f MB, %.0f bytes per particle\n", r.peak_rss_bytes / 1e6,
                   r.peak_rss_bytes / static_cast<double>(r.n));
+      if (!std::isnan(r.round_trip_ns))
+        std::printf(
+            "  core-to-core round trip %.0f ns (a cache line between two threads and back; "
+            "the two-thread speed-up falls as it grows)\n",
+            r.round_trip_ns);
       return 0;
     }
     if (*events) {

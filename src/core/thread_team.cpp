@@ -1,6 +1,8 @@
 #include "core/thread_team.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <limits>
 
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
@@ -41,6 +43,51 @@ T await(const std::atomic<T>& a, Done&& done) {
 }
 
 }  // namespace
+
+double ThreadTeam::round_trip_ns(int trips) {
+  if (std::thread::hardware_concurrency() < 2) return std::numeric_limits<double>::quiet_NaN();
+  if (trips < 1) trips = 1;
+  // (a yield now and then: a partner that lost its core gets it back)
+  const auto spin = [](int& k) {
+    if (++k % 4096 == 0)
+      std::this_thread::yield();
+    else
+      TILTDEM_PAUSE();
+  };
+  alignas(64) std::atomic<std::uint32_t> ball{0};
+  std::atomic<bool> done{false};
+  // The partner answers every odd value with the next even one.
+  std::thread partner([&] {
+    std::uint32_t want = 1;
+    int k = 0;
+    while (!done.load(std::memory_order_relaxed)) {
+      if (ball.load(std::memory_order_acquire) == want) {
+        ball.store(want + 1, std::memory_order_release);
+        want += 2;
+      } else {
+        spin(k);
+      }
+    }
+  });
+  std::vector<double> batch;
+  std::uint32_t v = 0;
+  for (int b = 0; b < 5; ++b) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < trips; ++k) {
+      ball.store(++v, std::memory_order_release);
+      ++v;
+      int w = 0;
+      while (ball.load(std::memory_order_acquire) != v) spin(w);
+    }
+    batch.push_back(
+        std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() /
+        trips);
+  }
+  done.store(true);
+  partner.join();
+  std::sort(batch.begin(), batch.end());
+  return batch[batch.size() / 2];
+}
 
 ThreadTeam& ThreadTeam::shared() {
   static ThreadTeam team;

@@ -50,6 +50,13 @@ class ThreadTeam {
   ThreadTeam& operator=(const ThreadTeam&) = delete;
   ~ThreadTeam();
 
+  /// The time for a cache line to go from this thread to a second one and back (ns; the median
+  /// of 5 batches of `trips` round trips, both threads spinning). What every fork, join and
+  /// shared line of a multi-threaded step pays; on a virtual machine it depends on where the
+  /// host placed the vCPUs (2 vCPUs, session 16: 104 ns on one occasion, 320-400 ns on others,
+  /// and the two-thread speed-up at N = 16 000 1.89 against 1.69; docs/performance.md).
+  static double round_trip_ns(int trips = 20000);
+
   static constexpr int spin_us = 20;         // spin before sleeping after long waits
   static constexpr int spin_long_us = 300;   // ... after short ones
   static constexpr int short_wait_us = 200;  // recent waits shorter than this on average: short

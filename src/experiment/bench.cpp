@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "core/memory.hpp"
+#include "core/thread_team.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/h5file.hpp"
@@ -186,6 +187,7 @@ BenchResult run_bench(const BenchOptions& opt, const LogFn& log) {
   r.missed_contacts = sys.neighbors.stats.missed_contacts;
   r.bridges = sys.contact_stats().bridges;
   r.peak_rss_bytes = peak_rss_bytes();
+  if (opt.threads > 1) r.round_trip_ns = ThreadTeam::round_trip_ns();
   return r;
 }
 

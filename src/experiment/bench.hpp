@@ -1,6 +1,7 @@
 #pragma once
 // `tiltdem bench`: throughput of the time-stepping loop on a settled packing (SPEC §4, §7).
 #include <cstdint>
+#include <limits>
 #include <string>
 
 #include "engine/system.hpp"
@@ -33,6 +34,9 @@ struct BenchResult {
   double prepare_seconds = 0;
   std::uint64_t bridges = 0;  // liquid bridges at the end (capillary model)
   double peak_rss_bytes = 0;  // peak resident set size of the process
+  // With threads > 1: ThreadTeam::round_trip_ns after the timed loop (how far apart the cores
+  // are; the two-thread speed-up depends on it); NaN otherwise.
+  double round_trip_ns = std::numeric_limits<double>::quiet_NaN();
 };
 
 BenchResult run_bench(const BenchOptions& opt, const LogFn& log);

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <thread>
 #include <vector>
@@ -109,6 +110,16 @@ TEST(ThreadTeam, every_index_runs_once_after_spins_and_sleeps) {
       }
     }
   }
+}
+
+// The round trip of a cache line between two threads: a handshake that ends (a wrong one hangs
+// or ends early with a time near zero) and a time between a few nanoseconds and a millisecond.
+TEST(ThreadTeam, round_trip_between_two_threads_is_measured) {
+  const double ns = ThreadTeam::round_trip_ns(2000);
+  if (std::isnan(ns)) GTEST_SKIP() << "one CPU";
+  std::printf("[measured] core-to-core round trip %.0f ns\n", ns);
+  EXPECT_GT(ns, 2.0);
+  EXPECT_LT(ns, 1e6);
 }
 
 // A run from inside a job runs its jobs on the calling thread, in order.
