@@ -92,18 +92,15 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   const auto B = static_cast<std::uint32_t>(band_list.size());
   constexpr std::uint32_t unset = ~std::uint32_t{0};
   std::vector<std::uint32_t> first_chunk(B, unset);
-  std::vector<std::uint32_t> row_chunk_of(n);
-  for (std::size_t k = 0; k < C; ++k)
-    for (std::uint32_t r = row_begin[k]; r < row_begin[k + 1]; ++r)
-      row_chunk_of[r] = static_cast<std::uint32_t>(k);
   slot_begin.assign(B + 1, 0);
-  for (std::uint32_t r = 0; r < n; ++r)
-    for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
-      if (band[partner[e]]) {
-        const std::uint32_t b = band_index(partner[e]);
-        if (first_chunk[b] == unset) first_chunk[b] = row_chunk_of[r];
-        if (first_chunk[b] != row_chunk_of[r]) ++slot_begin[b + 1];
-      }
+  for (std::uint32_t k = 0; k < C; ++k)
+    for (std::uint32_t r = row_begin[k]; r < row_begin[k + 1]; ++r)
+      for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
+        if (band[partner[e]]) {
+          const std::uint32_t b = band_index(partner[e]);
+          if (first_chunk[b] == unset) first_chunk[b] = k;
+          if (first_chunk[b] != k) ++slot_begin[b + 1];
+        }
   for (std::uint32_t b = 0; b < B; ++b) slot_begin[b + 1] += slot_begin[b];
   std::vector<std::uint32_t> fill(slot_begin.begin(), slot_begin.end() - 1);
   defer_begin.assign(C + 1, 0);
@@ -111,10 +108,11 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   for (std::uint32_t r = 0; r < n; ++r) {
     while (c < C && row_begin[c] == r)
       defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
+    const auto k = static_cast<std::uint32_t>(c - 1);  // the chunk of row r
     for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
       if (band[partner[e]]) {
         const std::uint32_t b = band_index(partner[e]);
-        defer_slot.push_back(first_chunk[b] == row_chunk_of[r] ? first_bit | b : fill[b]++);
+        defer_slot.push_back(first_chunk[b] == k ? first_bit | b : fill[b]++);
         defer_entry.push_back(e);
       }
   }
