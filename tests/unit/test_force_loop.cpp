@@ -364,6 +364,67 @@ TEST(ForceLoop, the_band_gather_is_split_in_pieces_of_equal_work) {
   }
 }
 
+// The deferred entries of a band particle: those of the first chunk with a row that has it as a
+// partner are summed in place (first_bit | its band index), every later chunk's get slots, in row
+// order within the particle's slot range; each slot is used once. (The bitwise tests cannot see a
+// layout that happens to give the same sums; this one fails for one that puts the last
+// contributing chunk in place, or any chunk but the first.)
+TEST(ForceLoop, the_first_contributing_chunk_sums_its_band_shares_in_place) {
+  System s;
+  make_dense_pile(s);
+  const auto n = static_cast<std::uint32_t>(s.particles.size());
+  for (const auto& share : std::vector<std::vector<double>>{{0.5, 0.5}, {0.2, 0.3, 0.5}}) {
+    ForcePartition part;
+    part.share = share;
+    const auto C = static_cast<std::uint32_t>(share.size());
+    part.update(s.neighbors, n, static_cast<int>(C));
+    ASSERT_EQ(part.chunks, static_cast<int>(C));
+    const std::size_t B = part.band_list.size();
+    ASSERT_GE(B, 50u);
+    const auto band_index = [&](std::uint32_t k) {
+      return static_cast<std::uint32_t>(
+          std::lower_bound(part.band_list.begin(), part.band_list.end(), k) -
+          part.band_list.begin());
+    };
+    // The first contributing chunk of every band particle, from the list itself.
+    std::vector<std::uint32_t> first_chunk(B, C);
+    for (std::uint32_t c = 0; c < C; ++c)
+      for (std::uint32_t r = part.row_begin[c]; r < part.row_begin[c + 1]; ++r)
+        for (std::uint32_t e = s.neighbors.offset[r]; e < s.neighbors.offset[r + 1]; ++e) {
+          const std::uint32_t j = s.neighbors.partner[e];
+          if (part.band[j]) first_chunk[band_index(j)] = std::min(first_chunk[band_index(j)], c);
+        }
+    std::vector<std::uint32_t> next_slot(part.slot_begin.begin(), part.slot_begin.end() - 1);
+    std::size_t in_place = 0, later_first = 0;
+    for (std::uint32_t c = 0; c < C; ++c)
+      for (std::uint32_t dc = part.defer_begin[c]; dc < part.defer_begin[c + 1]; ++dc) {
+        const std::uint32_t e = part.defer_entry[dc], v = part.defer_slot[dc];
+        const std::uint32_t b = band_index(s.neighbors.partner[e]);
+        ASSERT_GE(e, s.neighbors.offset[part.row_begin[c]]);
+        ASSERT_LT(e, s.neighbors.offset[part.row_begin[c + 1]]);
+        if (c == first_chunk[b]) {
+          ASSERT_EQ(v, ForcePartition::first_bit | b) << C << " chunk " << c;
+          ++in_place;
+          later_first += c > 0;
+        } else {
+          ASSERT_EQ(v & ForcePartition::first_bit, 0u) << C << " chunk " << c;
+          ASSERT_EQ(v, next_slot[b]++) << C << " chunk " << c;  // in row order, each once
+        }
+      }
+    for (std::size_t b = 0; b < B; ++b) EXPECT_EQ(next_slot[b], part.slot_begin[b + 1]);
+    EXPECT_EQ(part.slots.size(), part.slot_begin[B]);
+    EXPECT_EQ(part.first.size(), B);
+    std::printf(
+        "[measured] %u chunks: %zu band particles, %zu entries summed in place, %zu slots\n", C, B,
+        in_place, part.slots.size());
+    EXPECT_GT(in_place, 0u);
+    EXPECT_GT(part.slots.size(), 0u);
+    if (C == 3) {
+      EXPECT_GT(later_first, 0u);  // a band particle whose first chunk is not chunk 0
+    }
+  }
+}
+
 // System::step(g, next_is_step): the next step's first kick and drift done inside the force loop
 // give the same bits as the drift pass of the next step; in between, the state is half a step
 // ahead and the calls that read it refuse.
