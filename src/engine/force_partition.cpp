@@ -89,34 +89,34 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
     return static_cast<std::uint32_t>(std::lower_bound(band_list.begin(), band_list.end(), k) -
                                       band_list.begin());
   };
+  // One pass over the list finds the deferred entries (defer_slot holding each one's band index
+  // until the slots are known), every band particle's first contributing chunk and how many
+  // entries of later chunks it has; a second pass over the deferred entries assigns the slots.
   const auto B = static_cast<std::uint32_t>(band_list.size());
   constexpr std::uint32_t unset = ~std::uint32_t{0};
   std::vector<std::uint32_t> first_chunk(B, unset);
   slot_begin.assign(B + 1, 0);
-  for (std::uint32_t k = 0; k < C; ++k)
+  defer_begin.assign(C + 1, 0);
+  for (std::uint32_t k = 0; k < C; ++k) {
+    defer_begin[k] = static_cast<std::uint32_t>(defer_slot.size());
     for (std::uint32_t r = row_begin[k]; r < row_begin[k + 1]; ++r)
       for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
         if (band[partner[e]]) {
           const std::uint32_t b = band_index(partner[e]);
           if (first_chunk[b] == unset) first_chunk[b] = k;
           if (first_chunk[b] != k) ++slot_begin[b + 1];
+          defer_slot.push_back(b);
+          defer_entry.push_back(e);
         }
+  }
+  defer_begin[C] = static_cast<std::uint32_t>(defer_slot.size());
   for (std::uint32_t b = 0; b < B; ++b) slot_begin[b + 1] += slot_begin[b];
   std::vector<std::uint32_t> fill(slot_begin.begin(), slot_begin.end() - 1);
-  defer_begin.assign(C + 1, 0);
-  std::size_t c = 0;
-  for (std::uint32_t r = 0; r < n; ++r) {
-    while (c < C && row_begin[c] == r)
-      defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
-    const auto k = static_cast<std::uint32_t>(c - 1);  // the chunk of row r
-    for (std::uint32_t e = off[r]; e < off[r + 1]; ++e)
-      if (band[partner[e]]) {
-        const std::uint32_t b = band_index(partner[e]);
-        defer_slot.push_back(first_chunk[b] == k ? first_bit | b : fill[b]++);
-        defer_entry.push_back(e);
-      }
-  }
-  while (c <= C) defer_begin[c++] = static_cast<std::uint32_t>(defer_slot.size());
+  for (std::uint32_t k = 0; k < C; ++k)
+    for (std::uint32_t dc = defer_begin[k]; dc < defer_begin[k + 1]; ++dc) {
+      const std::uint32_t b = defer_slot[dc];
+      defer_slot[dc] = first_chunk[b] == k ? first_bit | b : fill[b]++;
+    }
   slots.resize(slot_begin.back());
   own.resize(B);
   first.assign(B, RowSum{});

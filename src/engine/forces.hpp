@@ -770,17 +770,15 @@ struct PairLoop {
       finish(k, w, wall_end, st);
     }
     const std::uint32_t lo = part.gather_row[g], hi = part.gather_row[g + 1];
-    for (std::size_t c = 0; c < static_cast<std::size_t>(part.chunks); ++c)
-      for (std::uint32_t i = std::max(lo, part.row_begin[c]); i < std::min(hi, part.kick_begin[c]);
-           ++i)
+    for (std::size_t c = 0; c < static_cast<std::size_t>(part.chunks); ++c) {
+      const std::uint32_t a = std::max(lo, part.row_begin[c]);
+      const std::uint32_t e = std::min(hi, part.kick_begin[c]);
+      if (a >= e) continue;
+      for (std::uint32_t i = a; i < e; ++i)
         if (!part.band[i]) kick_one(i);
-    if constexpr (batch::BatchOf<Law>::supported) {
-      if (kick.ahead != nullptr)
-        for (std::size_t c = 0; c < static_cast<std::size_t>(part.chunks); ++c) {
-          const std::uint32_t a = std::max(lo, part.row_begin[c]);
-          const std::uint32_t e = std::min(hi, part.kick_begin[c]);
-          if (a < e) kick.ahead(kick.ahead_ctx, g, a, e, false);
-        }
+      if constexpr (batch::BatchOf<Law>::supported) {
+        if (kick.ahead != nullptr) kick.ahead(kick.ahead_ctx, g, a, e, false);
+      }
     }
   }
 };
