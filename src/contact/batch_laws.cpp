@@ -81,22 +81,19 @@ template <int W>
 TILTDEM_AI typename L<W>::V sel(typename L<W>::M m, typename L<W>::V a, typename L<W>::V b) {
   return m ? a : b;
 }
-/// Some lane set: the halves OR-ed together down to one lane (a loop over the lanes compiles to
-/// one extract and one OR per lane, ≈ 25 instructions at 8 lanes, twice per group).
+/// Some lane set: the two halves OR-ed together, down to two lanes (a loop over the lanes
+/// compiles to one extract and one OR per lane, ≈ 25 instructions at 8 lanes, twice per group).
 template <int W>
 TILTDEM_AI bool any(typename L<W>::M m) {
-  if constexpr (W == 8) {
-    const auto h =
-        __builtin_shufflevector(m, m, 0, 1, 2, 3) | __builtin_shufflevector(m, m, 4, 5, 6, 7);
-    const auto q = __builtin_shufflevector(h, h, 0, 1) | __builtin_shufflevector(h, h, 2, 3);
-    return (q[0] | q[1]) != 0;
-  } else if constexpr (W == 4) {
-    const auto q = __builtin_shufflevector(m, m, 0, 1) | __builtin_shufflevector(m, m, 2, 3);
-    return (q[0] | q[1]) != 0;
-  } else {
+  if constexpr (W <= 2) {
     long long r = 0;
     for (int k = 0; k < W; ++k) r |= m[k];
     return r != 0;
+  } else {
+    typename L<W / 2>::M lo, hi;
+    std::memcpy(&lo, &m, sizeof lo);
+    std::memcpy(&hi, reinterpret_cast<const char*>(&m) + sizeof lo, sizeof hi);
+    return any<W / 2>(lo | hi);
   }
 }
 
