@@ -480,9 +480,9 @@ struct PairLoop {
         // The entries of [e0, e1) with a band partner (defer_entry, in entry order) meet the
         // in-range lanes (in entry order too): a lane gets its slot, an entry out of range marks
         // its slot inactive. Most batches have none (they lie along the chunk boundaries).
-        std::fill_n(li.slot, c, no_slot);
         const std::uint32_t* __restrict de = part.defer_entry.data();
         const auto nd = static_cast<std::uint32_t>(part.defer_entry.size());
+        if (dc < nd && de[dc] < e1) std::fill_n(li.slot, c, no_slot);
         std::size_t lane = 0;
         for (; dc < nd && de[dc] < e1; ++dc) {
           while (lane < c && li.e[lane] < de[dc]) ++lane;
@@ -536,8 +536,9 @@ struct PairLoop {
 
   /// Stage 3: the evaluated lanes in entry order: state written back, own-row sums, and the
   /// partner's share. Non-interacting lanes carry exact zeros: adding +0 leaves every sum as it
-  /// is (a sum that starts at +0 is never -0), so no lane needs a branch.
-  template <bool Packed>
+  /// is (a sum that starts at +0 is never -0), so no lane needs a branch. `Slots` (Parallel): the
+  /// batch has lanes with a band partner (li.slot); most batches have none and skip the test.
+  template <bool Packed, bool Slots>
   static void apply(std::size_t n, const batch::PairBatch& __restrict b,
                     const LaneIndex& __restrict li, RowSum* __restrict acc, double* __restrict fx,
                     double* __restrict fy, double* __restrict fz, double* __restrict tx,
@@ -572,7 +573,7 @@ struct PairLoop {
       RowSum& a = acc[r];
       a.f[0] = s01[0], a.f[1] = s01[1], a.f[2] = s2t[0];
       a.t[0] = s2t[1], a.t[1] = s45[0], a.t[2] = s45[1];
-      if constexpr (Parallel) {
+      if constexpr (Slots) {
         const std::uint32_t slot = li.slot[c];
         if (slot != no_slot) {
           if (slot & ForcePartition::first_bit) {  // (a lane that did not hit adds zeros)
@@ -619,18 +620,26 @@ struct PairLoop {
     std::uint32_t ahead_from = std::max(row0, kick0);
     constexpr std::uint32_t ahead_run = 256;
     while (cur.i < row1) {
-      const std::uint32_t base = cur.i;
+      const std::uint32_t base = cur.i, dc0 = cur.dc;
       const std::size_t nlanes = fill(cur, row1, b, li);
       if (nlanes > 0) {
         batch::evaluate<K>(lp, b, nlanes);
-        if (packed != nullptr)
-          apply<true>(nlanes, b, li, li.acc, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr,
-                      packed, nl.xi.data(), nl.flags.data(), part.slots.data(), part.first.data(),
-                      kick.freeze);
+        const auto stage3 = [&](auto slots) {
+          constexpr bool S = decltype(slots)::value;
+          if (packed != nullptr)
+            apply<true, S>(nlanes, b, li, li.acc, nullptr, nullptr, nullptr, nullptr, nullptr,
+                           nullptr, packed, nl.xi.data(), nl.flags.data(), part.slots.data(),
+                           part.first.data(), kick.freeze);
+          else
+            apply<false, S>(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(),
+                            p.tx.data(), p.ty.data(), p.tz.data(), nullptr, nl.xi.data(),
+                            nl.flags.data(), part.slots.data(), part.first.data(), kick.freeze);
+        };
+        // (a batch without deferred entries has no lane with a slot)
+        if (Parallel && cur.dc != dc0)
+          stage3(std::true_type{});
         else
-          apply<false>(nlanes, b, li, li.acc, p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(),
-                       p.ty.data(), p.tz.data(), nullptr, nl.xi.data(), nl.flags.data(),
-                       part.slots.data(), part.first.data(), kick.freeze);
+          stage3(std::false_type{});
       }
       // Rows [base, cur.i) are complete; row cur.i may have begun (a row longer than a batch).
       for (std::uint32_t i = base; i < cur.i; ++i) {
