@@ -9,7 +9,8 @@ namespace tiltdem {
 
 namespace {
 std::atomic<bool> packed_switched_off{false};
-}
+std::atomic<std::uint32_t> forced_deferral{0};
+}  // namespace
 
 bool ForcePartition::wants_packed(std::size_t n) {
   return n <= records_max_particles && !packed_switched_off.load(std::memory_order_relaxed);
@@ -17,6 +18,10 @@ bool ForcePartition::wants_packed(std::size_t n) {
 
 void ForcePartition::disable_packed(bool off) {
   packed_switched_off.store(off, std::memory_order_relaxed);
+}
+
+void ForcePartition::defer_rows_for_tests(std::uint32_t rows) {
+  forced_deferral.store(rows, std::memory_order_relaxed);
 }
 
 void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int threads) {
@@ -120,20 +125,31 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   slots.resize(slot_begin.back());
   own.resize(B);
   first.assign(B, RowSum{});
-  // Phase B pieces: equal shares of (slots + 2 per band particle: its sum, walls and kick).
-  const double gather_total = static_cast<double>(slot_begin[B]) + 2.0 * static_cast<double>(B);
-  gather_begin.assign(C + 1, static_cast<std::uint32_t>(B));
-  gather_begin[0] = 0;
-  std::size_t b = 0;
-  for (std::size_t g = 1; g < C; ++g) {
-    const double target = gather_total * static_cast<double>(g) / static_cast<double>(C);
-    while (b < B && static_cast<double>(slot_begin[b]) + 2.0 * static_cast<double>(b) < target) ++b;
-    gather_begin[g] = static_cast<std::uint32_t>(b);
+  if (deferred.size() != C) deferred.assign(C, 0);
+  by_owner = wants_packed(n);
+  if (by_owner) {
+    // Phase B: piece g is chunk g's: its band and prefix, and the kicks of its rows from
+    // kick_end[g] on (chunk 0, which has no band: its share of phase B, sized by adapt).
+    gather_begin.assign(band_begin.begin(), band_begin.end());
+    gather_row.assign(row_begin.begin(), row_begin.end());
+  } else {
+    // Phase B pieces: equal shares of (slots + 2 per band particle: its sum, walls and kick).
+    const double gather_total = static_cast<double>(slot_begin[B]) + 2.0 * static_cast<double>(B);
+    gather_begin.assign(C + 1, static_cast<std::uint32_t>(B));
+    gather_begin[0] = 0;
+    std::size_t b = 0;
+    for (std::size_t g = 1; g < C; ++g) {
+      const double target = gather_total * static_cast<double>(g) / static_cast<double>(C);
+      while (b < B && static_cast<double>(slot_begin[b]) + 2.0 * static_cast<double>(b) < target)
+        ++b;
+      gather_begin[g] = static_cast<std::uint32_t>(b);
+    }
+    gather_row.assign(C + 1, static_cast<std::uint32_t>(n));
+    gather_row[0] = 0;
+    for (std::size_t g = 1; g < C; ++g)
+      if (gather_begin[g] < B) gather_row[g] = band_list[gather_begin[g]];
   }
-  gather_row.assign(C + 1, static_cast<std::uint32_t>(n));
-  gather_row[0] = 0;
-  for (std::size_t g = 1; g < C; ++g)
-    if (gather_begin[g] < B) gather_row[g] = band_list[gather_begin[g]];
+  set_kick_end();
   gather_wall.assign(C, 0);
   for (std::size_t g = 0; g < C; ++g)
     gather_wall[g] = static_cast<std::uint32_t>(
@@ -141,11 +157,40 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
         nl.wall_particle.begin());
 }
 
+void ForcePartition::set_kick_end() {
+  const auto C = static_cast<std::size_t>(chunks);
+  if (const std::uint32_t forced = forced_deferral.load(std::memory_order_relaxed); forced > 0)
+    deferred[0] = forced;
+  kick_end.assign(C, 0);
+  for (std::size_t c = 0; c < C; ++c) {
+    const std::uint32_t rows = row_begin[c + 1] - kick_begin[c];
+    kick_end[c] = row_begin[c + 1] - (by_owner ? std::min(deferred[c], rows / 2) : 0);
+  }
+}
+
 void ForcePartition::adapt() {
   const std::size_t C = busy.size();
   if (chunks <= 1 || C != static_cast<std::size_t>(chunks) || work.size() != C) return;
   if (++timed < adapt_steps) return;
   timed = 0;
+  // Phase B: chunk 0's deferred kicks towards the longest gather of the others (the cost of a
+  // deferred row from its last measurement, or a tenth of a phase-A row's at first: a kick and
+  // a drift against a row's pairs).
+  if (by_owner && kick_end.size() == C && C > 1) {
+    double longest = 0.0;
+    for (std::size_t c = 1; c < C; ++c) longest = std::max(longest, busy[c].gather);
+    const std::uint32_t rows0 = row_begin[1] - row_begin[0];
+    const std::uint32_t k0 = row_begin[1] - kick_end[0];
+    const double per_row = k0 >= 64 ? busy[0].gather / static_cast<double>(k0)
+                                    : 0.1 * busy[0].seconds / std::max(1u, rows0);
+    if (per_row > 0.0) {
+      const double next = static_cast<double>(k0) + 0.5 * (longest - busy[0].gather) / per_row;
+      deferred[0] =
+          static_cast<std::uint32_t>(std::clamp(next, 0.0, static_cast<double>(rows0 / 2)));
+      set_kick_end();
+    }
+  }
+  for (Busy& b : busy) b.gather = 0.0;
   // Speed of each chunk (cost per second); the split with equal times gives each chunk a share
   // proportional to its speed.
   std::vector<double> speed(C, 0.0);

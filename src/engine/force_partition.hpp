@@ -40,12 +40,16 @@ struct ForcePartition {
   // band particles during phase A, and a kick of a neighbour in the same cache line would move
   // the line between the cores while they do.
   std::vector<std::uint32_t> kick_begin;
-  // Phase B is split in `chunks` pieces of about equal work, independent of the chunks (whose
-  // band particles all lie in chunks 1..C-1: with two, chunk 1 alone would gather): piece g
-  // gathers band particles [gather_begin[g], gather_begin[g + 1]) of band_list, starting its
-  // wall cursor at gather_wall[g], and kicks the phase-B rows in particles [gather_row[g],
-  // gather_row[g + 1]). Any split gives the same results (every particle's operations are its
-  // own).
+  // Phase B, piece g (gather_band): it gathers band particles [gather_begin[g],
+  // gather_begin[g + 1]) of band_list, starting its wall cursor at gather_wall[g], and kicks the
+  // prefix rows in particles [gather_row[g], gather_row[g + 1]). With `by_owner` (N <=
+  // records_max_particles: the arrays stay in cache, and what costs is the cache lines that move
+  // between the cores) piece g is chunk g's band and prefix, and chunk 0, which has no band, kicks
+  // its rows from kick_end[0] on instead; otherwise (the arrays stream from memory: a second pass
+  // over deferred rows costs more) the pieces are of about equal work, independent of the chunks
+  // (whose band particles all lie in chunks 1..C-1). Any split gives the same results (every
+  // particle's operations are its own).
+  bool by_owner = false;
   std::vector<std::uint32_t> gather_begin;  // chunks + 1, into band_list
   std::vector<std::uint32_t> gather_row;    // chunks + 1, particle boundaries of the pieces
   std::vector<std::uint32_t> gather_wall;   // chunks, into the wall list
@@ -100,7 +104,17 @@ struct ForcePartition {
   // shared machine do not). Any split gives the same results; only the time changes.
   struct alignas(64) Busy {
     double seconds = 0.0;  // phase A of this chunk since the last adaptation
+    double gather = 0.0;   // phase B of its piece
   };
+  // Chunk c kicks (and drifts ahead) its rows [kick_begin[c], kick_end[c]) in phase A and the
+  // rest, [kick_end[c], row_begin[c + 1]), in phase B: `deferred[c]` rows (at most half the
+  // chunk's), which `adapt` sets for chunk 0 so that its phase B lasts as long as the other
+  // pieces' gathers (each gathers its own chunk's band: what its rows wrote stays on its core).
+  std::vector<std::uint32_t> kick_end;  // chunks
+  std::vector<std::uint32_t> deferred;  // chunks
+  void set_kick_end();
+  /// Tests: chunk 0 defers `rows` rows whatever the timings say (0: adapt decides), process-wide.
+  static void defer_rows_for_tests(std::uint32_t rows);
   std::vector<double> share;  // chunks: fractions of the cost model, summing to 1
   std::vector<double> work;   // chunks: cost model of the present boundaries
   std::vector<Busy> busy;     // chunks: written by each chunk's thread

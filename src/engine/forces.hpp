@@ -245,7 +245,8 @@ struct PairLoop {
   // flatten: the law (evaluate, tangential force, hooks) is inlined into the loop.
   TILTDEM_FLATTEN void rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
                             std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
-                            std::uint32_t defer0, std::uint32_t kick0, ChunkStats& st) const {
+                            std::uint32_t defer0, std::uint32_t kick0, std::uint32_t kick1,
+                            ChunkStats& st) const {
     const double range = law.range();
     const bool idle = skip_idle();
     double* __restrict fx = p.fx.data();
@@ -359,7 +360,7 @@ struct PairLoop {
       fx[i] += fxi, fy[i] += fyi, fz[i] += fzi;
       tx[i] += txi, ty[i] += tyi, tz[i] += tzi;
       walls_of(i, w, wall1, st);
-      if (i >= kick0) kick_one(i);  // (rows before kick0: gather_band)
+      if (i >= kick0 && i < kick1) kick_one(i);  // (the others: gather_band)
     }
     st.touching += touching;
     st.sliding += sliding;
@@ -606,8 +607,9 @@ struct PairLoop {
   /// batch's complete rows are finished: own sum added (or stored, band rows), walls, kick.
   void rows_batched(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
                     std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
-                    std::uint32_t defer0, std::uint32_t kick0, std::size_t slot, ChunkStats& st,
-                    batch::PairBatch& b, batch::WallBatch& wb) const {
+                    std::uint32_t defer0, std::uint32_t kick0, std::uint32_t kick1,
+                    std::size_t slot, ChunkStats& st, batch::PairBatch& b,
+                    batch::WallBatch& wb) const {
     using K = batch::KernelOf<Law>;
     const batch::LawParams lp = batch::law_params(law, cp);
     LaneIndex li;
@@ -660,23 +662,22 @@ struct PairLoop {
         a = RowSum{};
       }
       walls_batched(base, cur.i, w, wall1, wb, lp);
-      // (rows before kick0, band particles among them: gather_band)
-      const std::uint32_t k0 = std::max(base, kick0);
-      if (kick.on && k0 < cur.i && kick.ahead == nullptr)
-        half_kick_range(k0, cur.i, kick.h, kick.g, ka);
+      // (rows before kick0, band particles among them, and from kick1 on: gather_band)
+      const std::uint32_t k0 = std::max(base, kick0), k1 = std::min(cur.i, kick1);
+      if (kick.on && k0 < k1 && kick.ahead == nullptr) half_kick_range(k0, k1, kick.h, kick.g, ka);
       // (in runs of at least ahead_run particles: a call per batch costs more than it saves at
       // small N)
-      if (kick.ahead != nullptr && cur.i >= ahead_from + ahead_run) {
-        kick.ahead(kick.ahead_ctx, slot, ahead_from, cur.i, kick.on);
-        ahead_from = cur.i;
+      if (kick.ahead != nullptr && k1 >= ahead_from + ahead_run) {
+        kick.ahead(kick.ahead_ctx, slot, ahead_from, k1, kick.on);
+        ahead_from = k1;
       }
       if (cur.i < row1 && cur.e != nl.offset[cur.i] && cur.i != base) {
         li.acc[0] = li.acc[cur.i - base];  // carry the cut row's partial sums
         li.acc[cur.i - base] = RowSum{};
       }
     }
-    if (kick.ahead != nullptr && ahead_from < row1)
-      kick.ahead(kick.ahead_ctx, slot, ahead_from, row1, kick.on);
+    if (kick.ahead != nullptr && ahead_from < std::min(row1, kick1))
+      kick.ahead(kick.ahead_ctx, slot, ahead_from, std::min(row1, kick1), kick.on);
     st.touching += b.touching;
     st.sliding += b.sliding;
     st.bridges += b.bridges;
@@ -740,22 +741,24 @@ struct PairLoop {
   /// Rows [row0, row1) with the batched loop when the law has a SIMD form.
   void run_rows(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0, std::uint32_t wall1,
                 std::uint32_t band0, std::uint32_t band1, std::uint32_t defer0, std::uint32_t kick0,
-                std::size_t slot, ChunkStats& st) const {
+                std::uint32_t kick1, std::size_t slot, ChunkStats& st) const {
     if constexpr (batch::BatchOf<Law>::supported) {
       // Zeroed: the tail lanes of a first batch are computed on zeros.
       auto b = std::make_unique<batch::PairBatch>();
       auto wb = std::make_unique<batch::WallBatch>();
-      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, kick0, slot, st, *b, *wb);
+      rows_batched(row0, row1, wall0, wall1, band0, band1, defer0, kick0, kick1, slot, st, *b, *wb);
     } else {
-      rows(row0, row1, wall0, wall1, band0, band1, defer0, kick0, st);
+      rows(row0, row1, wall0, wall1, band0, band1, defer0, kick0, kick1, st);
     }
   }
 
-  /// Piece g of phase B (ForcePartition::gather_begin): its band particles' deferred
-  /// contributions in row order, own row, walls and kick; then the kick of the rows that phase A
-  /// left to phase B (before part.kick_begin[c] in chunk c) among its particles; with
-  /// kick.ahead (batched laws: phase A drifted the other particles), the next step's first kick
-  /// and drift of all those.
+  /// Phase B of chunk g (ForcePartition::gather_begin): its band particles' deferred
+  /// contributions in row order, own row, walls and kick; then the kick of its prefix rows (before
+  /// part.kick_begin[g]); with kick.ahead (batched laws: phase A drifted the other particles),
+  /// the next step's first kick and drift of all those; then what phase A left of its rows'
+  /// kicks (from part.kick_end[g] on: chunk 0's share of phase B). Every piece works on its own
+  /// chunk's particles: the slots and own sums its rows wrote, the records its next rows read,
+  /// stay on its core (docs/performance.md, "Session 18").
   void gather_band(std::size_t g, ChunkStats& st) const {
     std::uint32_t w = part.gather_wall[g];
     const auto wall_end = static_cast<std::uint32_t>(nl.wall_particle.size());
@@ -789,6 +792,19 @@ struct PairLoop {
         if (kick.ahead != nullptr) kick.ahead(kick.ahead_ctx, g, a, e, false);
       }
     }
+    // The rows whose kicks chunk g left to this phase (ForcePartition::kick_end): what its rows
+    // would have done with them.
+    const std::uint32_t a = part.kick_end[g], e = part.row_begin[g + 1];
+    if (a < e) {
+      bool ahead = false;
+      if constexpr (batch::BatchOf<Law>::supported) {
+        if (kick.ahead != nullptr) {
+          kick.ahead(kick.ahead_ctx, g, a, e, kick.on);
+          ahead = true;
+        }
+      }
+      if (!ahead && kick.on) half_kick_range(a, e, kick.h, kick.g, kick_arrays(p));
+    }
   }
 };
 
@@ -818,7 +834,7 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
   if (part.chunks == 1) {
     const detail::PairLoop<Law, false> loop{law, cp, p, nl, walls, part, kick};
     if (!kick.zeroed) loop.zero(0, n);
-    loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, 0, cs[0]);
+    loop.run_rows(0, n, 0, nw, 0, 0, 0, 0, n, 0, cs[0]);
   } else {
     const detail::PairLoop<Law, true> loop{law, cp, p, nl, walls, part, kick};
     const int chunks = part.chunks;
@@ -829,12 +845,16 @@ void accumulate_pair_forces(const Law& law, const ContactParams& cp, Particles& 
       if (!kick.zeroed) loop.zero(part.row_begin[u], part.row_begin[u + 1]);
       loop.run_rows(part.row_begin[u], part.row_begin[u + 1], part.wall_begin[u],
                     part.wall_begin[u + 1], part.band_begin[u], part.band_begin[u + 1],
-                    part.defer_begin[u], part.kick_begin[u], u, cs[u]);
+                    part.defer_begin[u], part.kick_begin[u], part.kick_end[u], u, cs[u]);
       part.busy[u].seconds +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     });
     ThreadTeam::shared().run(chunks, [&](int c) {
-      loop.gather_band(static_cast<std::size_t>(c), cs[static_cast<std::size_t>(c)]);
+      const auto u = static_cast<std::size_t>(c);
+      const auto t0 = std::chrono::steady_clock::now();
+      loop.gather_band(u, cs[u]);
+      part.busy[u].gather +=
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     });
     part.adapt();
   }

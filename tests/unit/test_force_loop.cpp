@@ -327,18 +327,74 @@ TEST(ForceLoop, the_load_balance_moves_rows_to_the_faster_chunk) {
   EXPECT_NEAR(part.share[0], 0.25, 1e-12);
 }
 
-// Phase B (the band gather) is split over the threads in pieces of equal work, not by chunk:
-// with two chunks every band particle lies in the second, which would gather alone.
-TEST(ForceLoop, the_band_gather_is_split_in_pieces_of_equal_work) {
+// Phase B: each chunk gathers its own band and prefix (what its rows wrote stays on its core),
+// and chunk 0, which has none, kicks its last rows there instead (at most half of them).
+TEST(ForceLoop, each_chunk_gathers_its_own_band_and_chunk_0_kicks_in_phase_b) {
   System s;
   make_dense_pile(s);
   for (const int threads : {2, 3}) {
     ForcePartition part;
     part.update(s.neighbors, s.particles.size(), threads);
     ASSERT_EQ(part.chunks, threads);
+    EXPECT_TRUE(part.by_owner);
     const std::size_t C = static_cast<std::size_t>(threads), B = part.band_list.size();
     ASSERT_GE(B, 50u);                  // (one lattice layer per boundary: 100)
     EXPECT_EQ(part.band_begin[1], 0u);  // chunk 0 holds no band particle
+    ASSERT_EQ(part.gather_begin.size(), C + 1);
+    ASSERT_EQ(part.kick_end.size(), C);
+    for (std::size_t g = 0; g < C; ++g) {
+      EXPECT_EQ(part.gather_begin[g], part.band_begin[g]);
+      EXPECT_EQ(part.gather_row[g], part.row_begin[g]);
+      for (std::uint32_t b = part.gather_begin[g]; b < part.gather_begin[g + 1]; ++b) {
+        EXPECT_GE(part.band_list[b], part.gather_row[g]);
+        EXPECT_LT(part.band_list[b], part.gather_row[g + 1]);
+      }
+      const auto& wp = s.neighbors.wall_particle;
+      const std::uint32_t w = part.gather_wall[g];
+      EXPECT_TRUE(w == wp.size() || wp[w] >= part.gather_row[g]);
+      EXPECT_TRUE(w == 0 || wp[w - 1] < part.gather_row[g]);
+      EXPECT_EQ(part.kick_end[g], part.row_begin[g + 1]);  // nothing deferred yet
+    }
+    EXPECT_EQ(part.gather_begin[C], B);
+    EXPECT_EQ(part.gather_row[C], s.particles.size());
+    // Chunk 0's phase B shorter than the others' gathers: it defers rows, in proportion.
+    const auto run = [&](double b0, double b1) {
+      for (std::uint32_t k = 0; k < ForcePartition::adapt_steps; ++k) {
+        for (std::size_t c = 0; c < C; ++c) part.busy[c].seconds += 1.0;
+        part.busy[0].gather += b0;
+        for (std::size_t c = 1; c < C; ++c) part.busy[c].gather += b1;
+        part.adapt();
+      }
+    };
+    const std::uint32_t rows0 = part.row_begin[1];
+    run(0.0, 0.08);  // (a deferred row: a tenth of a phase-A row, 1 / rows0 of it)
+    const std::uint32_t k1 = part.row_begin[1] - part.kick_end[0];
+    EXPECT_NEAR(k1, 0.5 * 0.08 / (0.1 / rows0), 1.0) << threads;
+    ASSERT_GE(k1, 64u);            // (from here on the deferred rows' own time per row is used)
+    run(0.03 * k1 / 200.0, 0.03);  // now 200 deferred rows' worth would take 0.03
+    const std::uint32_t k2 = part.row_begin[1] - part.kick_end[0];
+    EXPECT_NEAR(k2, k1 + 0.5 * (200.0 - k1), 1.0) << threads;
+    for (int k = 0; k < 10; ++k) run(1.0, 0.0);  // far too long: back to none, never below
+    EXPECT_EQ(part.kick_end[0], part.row_begin[1]);
+    run(0.0, 1e3);  // at most half the chunk
+    EXPECT_EQ(part.row_begin[1] - part.kick_end[0], rows0 / 2);
+  }
+}
+
+// Without the packed sums (the path of large N, whose arrays stream from memory) phase B is
+// split over the threads in pieces of equal work, not by chunk: with two chunks every band
+// particle lies in the second, which would gather alone.
+TEST(ForceLoop, without_the_packed_sums_the_band_gather_is_split_in_pieces_of_equal_work) {
+  System s;
+  make_dense_pile(s);
+  ForcePartition::disable_packed(true);
+  for (const int threads : {2, 3}) {
+    ForcePartition part;
+    part.update(s.neighbors, s.particles.size(), threads);
+    ASSERT_EQ(part.chunks, threads);
+    EXPECT_FALSE(part.by_owner);
+    const std::size_t C = static_cast<std::size_t>(threads), B = part.band_list.size();
+    ASSERT_GE(B, 50u);
     ASSERT_EQ(part.gather_begin.size(), C + 1);
     EXPECT_EQ(part.gather_begin[0], 0u);
     EXPECT_EQ(part.gather_begin[C], B);
@@ -349,19 +405,16 @@ TEST(ForceLoop, the_band_gather_is_split_in_pieces_of_equal_work) {
       const double work = static_cast<double>(part.slot_begin[b1] - part.slot_begin[b0]) +
                           2.0 * static_cast<double>(b1 - b0);
       EXPECT_NEAR(work / total, 1.0 / static_cast<double>(C), 0.05) << threads << " " << g;
-      // The piece's particle range holds its band particles, and its wall cursor starts there.
       for (std::uint32_t b = b0; b < b1; ++b) {
         EXPECT_GE(part.band_list[b], part.gather_row[g]);
         EXPECT_LT(part.band_list[b], part.gather_row[g + 1]);
       }
-      const auto& wp = s.neighbors.wall_particle;
-      const std::uint32_t w = part.gather_wall[g];
-      EXPECT_TRUE(w == wp.size() || wp[w] >= part.gather_row[g]);
-      EXPECT_TRUE(w == 0 || wp[w - 1] < part.gather_row[g]);
+      EXPECT_EQ(part.kick_end[g], part.row_begin[g + 1]);  // no deferred kicks on this path
     }
     EXPECT_EQ(part.gather_row[0], 0u);
     EXPECT_EQ(part.gather_row[C], s.particles.size());
   }
+  ForcePartition::disable_packed(false);
 }
 
 // The deferred entries of a band particle: those of the first chunk with a row that has it as a
@@ -431,8 +484,26 @@ TEST(ForceLoop, the_first_contributing_chunk_sums_its_band_shares_in_place) {
 TEST(StepAhead, the_next_drift_inside_the_force_loop_gives_the_same_bits) {
   // b fuses with 1, 2 and 3 threads (chunks: phase A drifts the rows it kicks, phase B the band
   // and the rows it kicks), a steps whole on one thread.
-  for (const auto& [wet, threads] : std::vector<std::pair<bool, int>>{
-           {false, 1}, {true, 1}, {false, 2}, {true, 2}, {false, 3}}) {
+  // (defer: chunk 0 kicks its last rows in phase B, ForcePartition::kick_end; !packed: the path
+  // of large N, whose phase B is split in pieces of equal work)
+  struct Case {
+    bool wet;
+    int threads;
+    std::uint32_t defer;
+    bool packed;
+  };
+  for (const auto& [wet, threads, defer, packed] : std::vector<Case>{{false, 1, 0, true},
+                                                                     {true, 1, 0, true},
+                                                                     {false, 2, 0, true},
+                                                                     {true, 2, 0, true},
+                                                                     {false, 3, 0, true},
+                                                                     {false, 2, 300, true},
+                                                                     {true, 2, 300, true},
+                                                                     {false, 3, 1000, true},
+                                                                     {false, 2, 0, false},
+                                                                     {true, 3, 0, false}}) {
+    ForcePartition::defer_rows_for_tests(defer);
+    ForcePartition::disable_packed(!packed);
     System a, b;
     make_dense_pile(a);
     make_dense_pile(b);
@@ -475,4 +546,6 @@ TEST(StepAhead, the_next_drift_inside_the_force_loop_gives_the_same_bits) {
     EXPECT_GT(compared, 40u);
     EXPECT_EQ(a.step_count, b.step_count);
   }
+  ForcePartition::defer_rows_for_tests(0);
+  ForcePartition::disable_packed(false);
 }
