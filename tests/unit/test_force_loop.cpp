@@ -327,6 +327,30 @@ TEST(ForceLoop, the_load_balance_moves_rows_to_the_faster_chunk) {
   EXPECT_NEAR(part.share[0], 0.25, 1e-12);
 }
 
+/// The phase-B pieces of `part` cover the band and the particles in order: piece g's band
+/// particles lie in its particle range, and its wall cursor starts there.
+void expect_pieces_in_order(const ForcePartition& part, const System& s) {
+  const auto C = static_cast<std::size_t>(part.chunks);
+  const std::size_t B = part.band_list.size();
+  ASSERT_EQ(part.gather_begin.size(), C + 1);
+  ASSERT_EQ(part.kick_end.size(), C);
+  EXPECT_EQ(part.gather_begin[0], 0u);
+  EXPECT_EQ(part.gather_begin[C], B);
+  EXPECT_EQ(part.gather_row[0], 0u);
+  EXPECT_EQ(part.gather_row[C], s.particles.size());
+  const auto& wp = s.neighbors.wall_particle;
+  for (std::size_t g = 0; g < C; ++g) {
+    ASSERT_LE(part.gather_begin[g], part.gather_begin[g + 1]);
+    for (std::uint32_t b = part.gather_begin[g]; b < part.gather_begin[g + 1]; ++b) {
+      EXPECT_GE(part.band_list[b], part.gather_row[g]);
+      EXPECT_LT(part.band_list[b], part.gather_row[g + 1]);
+    }
+    const std::uint32_t w = part.gather_wall[g];
+    EXPECT_TRUE(w == wp.size() || wp[w] >= part.gather_row[g]);
+    EXPECT_TRUE(w == 0 || wp[w - 1] < part.gather_row[g]);
+  }
+}
+
 // Phase B: each chunk gathers its own band and prefix (what its rows wrote stays on its core),
 // and chunk 0, which has none, kicks its last rows there instead (at most half of them).
 TEST(ForceLoop, each_chunk_gathers_its_own_band_and_chunk_0_kicks_in_phase_b) {
@@ -337,26 +361,15 @@ TEST(ForceLoop, each_chunk_gathers_its_own_band_and_chunk_0_kicks_in_phase_b) {
     part.update(s.neighbors, s.particles.size(), threads);
     ASSERT_EQ(part.chunks, threads);
     EXPECT_TRUE(part.by_owner);
-    const std::size_t C = static_cast<std::size_t>(threads), B = part.band_list.size();
-    ASSERT_GE(B, 50u);                  // (one lattice layer per boundary: 100)
-    EXPECT_EQ(part.band_begin[1], 0u);  // chunk 0 holds no band particle
-    ASSERT_EQ(part.gather_begin.size(), C + 1);
-    ASSERT_EQ(part.kick_end.size(), C);
+    const std::size_t C = static_cast<std::size_t>(threads);
+    ASSERT_GE(part.band_list.size(), 50u);  // (one lattice layer per boundary: 100)
+    EXPECT_EQ(part.band_begin[1], 0u);      // chunk 0 holds no band particle
+    expect_pieces_in_order(part, s);
     for (std::size_t g = 0; g < C; ++g) {
       EXPECT_EQ(part.gather_begin[g], part.band_begin[g]);
       EXPECT_EQ(part.gather_row[g], part.row_begin[g]);
-      for (std::uint32_t b = part.gather_begin[g]; b < part.gather_begin[g + 1]; ++b) {
-        EXPECT_GE(part.band_list[b], part.gather_row[g]);
-        EXPECT_LT(part.band_list[b], part.gather_row[g + 1]);
-      }
-      const auto& wp = s.neighbors.wall_particle;
-      const std::uint32_t w = part.gather_wall[g];
-      EXPECT_TRUE(w == wp.size() || wp[w] >= part.gather_row[g]);
-      EXPECT_TRUE(w == 0 || wp[w - 1] < part.gather_row[g]);
       EXPECT_EQ(part.kick_end[g], part.row_begin[g + 1]);  // nothing deferred yet
     }
-    EXPECT_EQ(part.gather_begin[C], B);
-    EXPECT_EQ(part.gather_row[C], s.particles.size());
     // Chunk 0's phase B shorter than the others' gathers: it defers rows, in proportion.
     const auto run = [&](double b0, double b1) {
       for (std::uint32_t k = 0; k < ForcePartition::adapt_steps; ++k) {
@@ -395,24 +408,15 @@ TEST(ForceLoop, without_the_packed_sums_the_band_gather_is_split_in_pieces_of_eq
     EXPECT_FALSE(part.by_owner);
     const std::size_t C = static_cast<std::size_t>(threads), B = part.band_list.size();
     ASSERT_GE(B, 50u);
-    ASSERT_EQ(part.gather_begin.size(), C + 1);
-    EXPECT_EQ(part.gather_begin[0], 0u);
-    EXPECT_EQ(part.gather_begin[C], B);
+    expect_pieces_in_order(part, s);
     const double total = static_cast<double>(part.slot_begin[B]) + 2.0 * static_cast<double>(B);
     for (std::size_t g = 0; g < C; ++g) {
       const std::uint32_t b0 = part.gather_begin[g], b1 = part.gather_begin[g + 1];
-      ASSERT_LE(b0, b1);
       const double work = static_cast<double>(part.slot_begin[b1] - part.slot_begin[b0]) +
                           2.0 * static_cast<double>(b1 - b0);
       EXPECT_NEAR(work / total, 1.0 / static_cast<double>(C), 0.05) << threads << " " << g;
-      for (std::uint32_t b = b0; b < b1; ++b) {
-        EXPECT_GE(part.band_list[b], part.gather_row[g]);
-        EXPECT_LT(part.band_list[b], part.gather_row[g + 1]);
-      }
       EXPECT_EQ(part.kick_end[g], part.row_begin[g + 1]);  // no deferred kicks on this path
     }
-    EXPECT_EQ(part.gather_row[0], 0u);
-    EXPECT_EQ(part.gather_row[C], s.particles.size());
   }
   ForcePartition::disable_packed(false);
 }
