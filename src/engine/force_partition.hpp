@@ -42,12 +42,12 @@ struct ForcePartition {
   std::vector<std::uint32_t> kick_begin;
   // Phase B, piece g (gather_band): it gathers band particles [gather_begin[g],
   // gather_begin[g + 1]) of band_list, starting its wall cursor at gather_wall[g], and kicks the
-  // prefix rows in particles [gather_row[g], gather_row[g + 1]). With `by_owner` (N <=
-  // records_max_particles: the arrays stay in cache, and what costs is the cache lines that move
-  // between the cores) piece g is chunk g's band and prefix, and chunk 0, which has no band, kicks
-  // its rows from kick_end[0] on instead; otherwise (the arrays stream from memory: a second pass
-  // over deferred rows costs more) the pieces are of about equal work, independent of the chunks
-  // (whose band particles all lie in chunks 1..C-1). Any split gives the same results (every
+  // prefix rows in particles [gather_row[g], gather_row[g + 1]). With `by_owner` (wants_packed:
+  // N <= records_max_particles, the arrays stay in cache, and what costs is the cache lines that
+  // move between the cores) piece g is chunk g's band and prefix, and chunk 0, which has no band,
+  // kicks its rows from kick_end[0] on instead; otherwise (the arrays stream from memory: a second
+  // pass over deferred rows costs more) the pieces are of about equal work, independent of the
+  // chunks (whose band particles all lie in chunks 1..C-1). Any split gives the same results (every
   // particle's operations are its own).
   bool by_owner = false;
   std::vector<std::uint32_t> gather_begin;  // chunks + 1, into band_list

@@ -13,6 +13,7 @@
 #include "contact/cohesion.hpp"
 #include "core/rng.hpp"
 #include "core/units.hpp"
+#include "engine/force_partition.hpp"
 #include "engine/system.hpp"
 #include "prepare/humidify.hpp"
 #include "support/dem_scenes.hpp"
@@ -110,14 +111,20 @@ TEST(Threads, results_are_bitwise_independent_of_the_thread_count) {
   EXPECT_GT(ref[2].contact_stats().bridges, 200u);
   EXPECT_GT(a.neighbors.stats.builds, 10u);
   EXPECT_GT(a.contact_stats().bonds, 50u);
-  for (const int threads : {2, 3}) {
+  // (defer: chunk 0 kicks its last 100 rows in phase B, ForcePartition::kick_end, whatever the
+  // timings say; the bonds stage runs the scalar loop with them)
+  for (const auto& [threads, defer] : {std::pair{2, 0u}, std::pair{3, 0u}, std::pair{2, 100u}}) {
+    ForcePartition::defer_rows_for_tests(defer);
     System b;
     std::size_t stage = 0;
     scenario(b, threads, [&](const std::string& what) {
-      expect_identical(ref[stage++], b, what + ", " + std::to_string(threads) + " threads");
+      expect_identical(ref[stage++], b,
+                       what + ", " + std::to_string(threads) + " threads, " +
+                           std::to_string(defer) + " deferred");
     });
     EXPECT_EQ(stage, ref.size());
   }
+  ForcePartition::defer_rows_for_tests(0);
 }
 
 TEST(Threads, changing_the_thread_count_mid_run_changes_nothing) {
