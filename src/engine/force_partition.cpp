@@ -49,6 +49,7 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   if (busy.size() != C) {
     busy.assign(C, Busy{});
     timed = 0;
+    deferred = 0;
   }
   row_begin.assign(C + 1, 0);
   const double total = static_cast<double>(off[n]) + static_cast<double>(n);
@@ -125,7 +126,6 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
   slots.resize(slot_begin.back());
   own.resize(B);
   first.assign(B, RowSum{});
-  if (deferred.size() != C) deferred.assign(C, 0);
   by_owner = wants_packed(n);
   if (by_owner) {
     // Phase B: piece g is chunk g's: its band and prefix, and the kicks of its rows from
@@ -158,14 +158,11 @@ void ForcePartition::update(const NeighborList& nl, std::size_t n_particles, int
 }
 
 void ForcePartition::set_kick_end() {
-  const auto C = static_cast<std::size_t>(chunks);
   if (const std::uint32_t forced = forced_deferral.load(std::memory_order_relaxed); forced > 0)
-    deferred[0] = forced;
-  kick_end.assign(C, 0);
-  for (std::size_t c = 0; c < C; ++c) {
-    const std::uint32_t rows = row_begin[c + 1] - kick_begin[c];
-    kick_end[c] = row_begin[c + 1] - (by_owner ? std::min(deferred[c], rows / 2) : 0);
-  }
+    deferred = forced;
+  kick_end.assign(row_begin.begin() + 1, row_begin.end());
+  // (chunk 0 has no band, hence no prefix: its rows from kick_begin[0] = row_begin[0] on)
+  if (by_owner) kick_end[0] -= std::min(deferred, (row_begin[1] - row_begin[0]) / 2);
 }
 
 void ForcePartition::adapt() {
@@ -185,8 +182,7 @@ void ForcePartition::adapt() {
                                     : 0.1 * busy[0].seconds / std::max(1u, rows0);
     if (per_row > 0.0) {
       const double next = static_cast<double>(k0) + 0.5 * (longest - busy[0].gather) / per_row;
-      deferred[0] =
-          static_cast<std::uint32_t>(std::clamp(next, 0.0, static_cast<double>(rows0 / 2)));
+      deferred = static_cast<std::uint32_t>(std::clamp(next, 0.0, static_cast<double>(rows0 / 2)));
       set_kick_end();
     }
   }

@@ -604,7 +604,8 @@ struct PairLoop {
   /// rows() for laws with a SIMD form (contact/batch_laws.hpp): the in-range entries of
   /// consecutive rows are gathered into a batch (stage 1), evaluated lane-parallel (stage 2) and
   /// applied in entry order (stage 3), which is exactly what rows() does entry by entry. Then the
-  /// batch's complete rows are finished: own sum added (or stored, band rows), walls, kick.
+  /// batch's complete rows are finished: own sum added (or stored, band rows), walls, and the
+  /// kick of rows [kick0, kick1) (row0 <= kick0 <= kick1 <= row1; the others: gather_band).
   void rows_batched(std::uint32_t row0, std::uint32_t row1, std::uint32_t wall0,
                     std::uint32_t wall1, std::uint32_t band0, std::uint32_t band1,
                     std::uint32_t defer0, std::uint32_t kick0, std::uint32_t kick1,
@@ -676,8 +677,8 @@ struct PairLoop {
         li.acc[cur.i - base] = RowSum{};
       }
     }
-    if (kick.ahead != nullptr && ahead_from < std::min(row1, kick1))
-      kick.ahead(kick.ahead_ctx, slot, ahead_from, std::min(row1, kick1), kick.on);
+    if (kick.ahead != nullptr && ahead_from < kick1)
+      kick.ahead(kick.ahead_ctx, slot, ahead_from, kick1, kick.on);
     st.touching += b.touching;
     st.sliding += b.sliding;
     st.bridges += b.bridges;
@@ -795,16 +796,14 @@ struct PairLoop {
     // The rows whose kicks chunk g left to this phase (ForcePartition::kick_end): what its rows
     // would have done with them.
     const std::uint32_t a = part.kick_end[g], e = part.row_begin[g + 1];
-    if (a < e) {
-      bool ahead = false;
-      if constexpr (batch::BatchOf<Law>::supported) {
-        if (kick.ahead != nullptr) {
-          kick.ahead(kick.ahead_ctx, g, a, e, kick.on);
-          ahead = true;
-        }
+    if (a >= e) return;
+    if constexpr (batch::BatchOf<Law>::supported) {
+      if (kick.ahead != nullptr) {
+        kick.ahead(kick.ahead_ctx, g, a, e, kick.on);
+        return;
       }
-      if (!ahead && kick.on) half_kick_range(a, e, kick.h, kick.g, kick_arrays(p));
     }
+    if (kick.on) half_kick_range(a, e, kick.h, kick.g, kick_arrays(p));
   }
 };
 
