@@ -438,3 +438,20 @@ void run_avx2(const LawParams& p, B& b, std::size_t n);
   X(project_lammps, true)          \
   X(project_liggghts, true)        \
   X(none, true)
+
+/// The body of a kernel file (batch_laws_avx512.cpp, batch_laws_avx2.cpp), which first defines
+/// TILTDEM_KERNEL_NAME (run_avx512, run_avx2) and TILTDEM_KERNEL_WIDTH (8, 4): isa::NAME<K, B> is
+/// run<W, K>, instantiated for every kernel of TILTDEM_FOR_EACH_KERNEL and both batch types.
+#define TILTDEM_KERNEL_INSTANCE(kind, cap)                                         \
+  template void TILTDEM_KERNEL_NAME<Kernel<TangentialKind::kind, cap>, PairBatch>( \
+      const LawParams&, PairBatch&, std::size_t);                                  \
+  template void TILTDEM_KERNEL_NAME<Kernel<TangentialKind::kind, cap>, WallBatch>( \
+      const LawParams&, WallBatch&, std::size_t);
+#define TILTDEM_KERNEL_FILE_BODY                                      \
+  namespace tiltdem::batch::isa {                                     \
+  template <class K, class B>                                         \
+  void TILTDEM_KERNEL_NAME(const LawParams& p, B& b, std::size_t n) { \
+    run<TILTDEM_KERNEL_WIDTH, K>(p, b, n);                            \
+  }                                                                   \
+  TILTDEM_FOR_EACH_KERNEL(TILTDEM_KERNEL_INSTANCE)                    \
+  }

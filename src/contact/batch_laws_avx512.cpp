@@ -7,19 +7,6 @@
 #error "batch_laws_avx512.cpp must be compiled with -march=x86-64-v4 (CMakeLists.txt)"
 #endif
 
-namespace tiltdem::batch::isa {
-
-template <class K, class B>
-void run_avx512(const LawParams& p, B& b, std::size_t n) {
-  run<8, K>(p, b, n);
-}
-
-#define TILTDEM_INSTANTIATE(kind, cap)                                                             \
-  template void run_avx512<Kernel<TangentialKind::kind, cap>, PairBatch>(const LawParams&,         \
-                                                                         PairBatch&, std::size_t); \
-  template void run_avx512<Kernel<TangentialKind::kind, cap>, WallBatch>(const LawParams&,         \
-                                                                         WallBatch&, std::size_t);
-TILTDEM_FOR_EACH_KERNEL(TILTDEM_INSTANTIATE)
-#undef TILTDEM_INSTANTIATE
-
-}  // namespace tiltdem::batch::isa
+#define TILTDEM_KERNEL_NAME run_avx512
+#define TILTDEM_KERNEL_WIDTH 8
+TILTDEM_KERNEL_FILE_BODY

@@ -162,7 +162,7 @@ void ForcePartition::set_kick_end() {
     deferred = forced;
   kick_end.assign(row_begin.begin() + 1, row_begin.end());
   // (chunk 0 has no band, hence no prefix: its rows from kick_begin[0] = row_begin[0] on)
-  if (by_owner) kick_end[0] -= std::min(deferred, (row_begin[1] - row_begin[0]) / 2);
+  if (by_owner) kick_end[0] -= std::min(deferred, max_deferred(row_begin[1] - row_begin[0]));
 }
 
 void ForcePartition::adapt() {
@@ -182,7 +182,8 @@ void ForcePartition::adapt() {
                                     : 0.1 * busy[0].seconds / std::max(1u, rows0);
     if (per_row > 0.0) {
       const double next = static_cast<double>(k0) + 0.5 * (longest - busy[0].gather) / per_row;
-      deferred = static_cast<std::uint32_t>(std::clamp(next, 0.0, static_cast<double>(rows0 / 2)));
+      deferred = static_cast<std::uint32_t>(
+          std::clamp(next, 0.0, static_cast<double>(max_deferred(rows0))));
       set_kick_end();
     }
   }

@@ -108,11 +108,13 @@ struct ForcePartition {
   };
   // Chunk c kicks (and drifts ahead) its rows [kick_begin[c], kick_end[c]) in phase A and the
   // rest, [kick_end[c], row_begin[c + 1]), in phase B: with by_owner, chunk 0's last `deferred`
-  // rows (at most half of them), which `adapt` sets so that its phase B lasts as long as the
-  // other pieces' gathers (each gathers its own chunk's band: what its rows wrote stays on its
-  // core); no others.
+  // rows (at most 7/8 of them, `max_deferred`), which `adapt` sets so that its phase B lasts as
+  // long as the other pieces' gathers (each gathers its own chunk's band: what its rows wrote
+  // stays on its core); no others.
   std::vector<std::uint32_t> kick_end;  // chunks
   std::uint32_t deferred = 0;
+  /// The most rows chunk 0 defers out of its rows0.
+  static std::uint32_t max_deferred(std::uint32_t rows0) { return rows0 - rows0 / 8; }
   void set_kick_end();
   /// Tests: chunk 0 defers `rows` rows whatever the timings say (0: adapt decides), process-wide.
   static void defer_rows_for_tests(std::uint32_t rows);

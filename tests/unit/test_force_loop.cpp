@@ -352,7 +352,7 @@ void expect_pieces_in_order(const ForcePartition& part, const System& s) {
 }
 
 // Phase B: each chunk gathers its own band and prefix (what its rows wrote stays on its core),
-// and chunk 0, which has none, kicks its last rows there instead (at most half of them).
+// and chunk 0, which has none, kicks its last rows there instead (at most 7/8 of them).
 TEST(ForceLoop, each_chunk_gathers_its_own_band_and_chunk_0_kicks_in_phase_b) {
   System s;
   make_dense_pile(s);
@@ -389,8 +389,8 @@ TEST(ForceLoop, each_chunk_gathers_its_own_band_and_chunk_0_kicks_in_phase_b) {
     EXPECT_NEAR(k2, k1 + 0.5 * (200.0 - k1), 1.0) << threads;
     for (int k = 0; k < 10; ++k) run(1.0, 0.0);  // far too long: back to none, never below
     EXPECT_EQ(part.kick_end[0], part.row_begin[1]);
-    run(0.0, 1e3);  // at most half the chunk
-    EXPECT_EQ(part.row_begin[1] - part.kick_end[0], rows0 / 2);
+    run(0.0, 1e3);  // at most 7/8 of the chunk
+    EXPECT_EQ(part.row_begin[1] - part.kick_end[0], rows0 - rows0 / 8);
   }
 }
 
