@@ -54,18 +54,17 @@ list(FILTER TILTDEM_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/.*")
 # their own, each compiled whole for its instruction set, and batch_laws.cpp picks one at run
 # time (contact/batch_kernel_impl.hpp).
 set(TILTDEM_KERNEL_OPTIONS "-fno-math-errno;-Wno-psabi;-fschedule-insns;-fsched-pressure")
+set_source_files_properties(src/contact/batch_laws.cpp PROPERTIES
+                            COMPILE_OPTIONS "${TILTDEM_KERNEL_OPTIONS}")
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND NOT TILTDEM_NATIVE)
   set_source_files_properties(src/contact/batch_laws_avx512.cpp PROPERTIES
                               COMPILE_OPTIONS "${TILTDEM_KERNEL_OPTIONS};-march=x86-64-v4")
   set_source_files_properties(src/contact/batch_laws_avx2.cpp PROPERTIES
                               COMPILE_OPTIONS "${TILTDEM_KERNEL_OPTIONS};-march=x86-64-v3")
   set_source_files_properties(src/contact/batch_laws.cpp PROPERTIES
-                              COMPILE_OPTIONS "${TILTDEM_KERNEL_OPTIONS}"
                               COMPILE_DEFINITIONS TILTDEM_KERNEL_ISA_FILES)
 else()
   list(FILTER TILTDEM_LIB_SOURCES EXCLUDE REGEX ".*/src/contact/batch_laws_avx(2|512)\\.cpp$")
-  set_source_files_properties(src/contact/batch_laws.cpp PROPERTIES
-                              COMPILE_OPTIONS "${TILTDEM_KERNEL_OPTIONS}")
 endif()
 add_library(tiltdem_lib STATIC ${TILTDEM_LIB_SOURCES})
 target_include_directories(tiltdem_lib PUBLIC src ${HDF5_INCLUDE_DIRS})
