@@ -168,7 +168,7 @@ std::vector<KeySpec> build_schema() {
       boolean("time.force", false, "allow time.dt_fraction > 0.1 (dt > t_c/10)"),
 
       // --- neighbor ----------------------------------------------------------------------------
-      real("neighbor.skin", "D_mean", 0.1, left_open(0, 5),
+      real("neighbor.skin", "D_mean", 0.05, left_open(0, 5),
            "Verlet skin added to the contact/bridge cutoff"),
       whole("neighbor.sort_interval", "1", 20, at_least(0),
             "neighbour rebuilds between spatial re-sorts of the particles (0 = never sort)"),
