@@ -42,9 +42,11 @@ start() {
       cp "$here/seed$k/checkpoint.h5" "$d/checkpoints/checkpoint.h5"
       [ -f "$here/seed$k/log.txt" ] && cp "$here/seed$k/log.txt" "$d/log.txt"
     fi
-    echo "seed $k: $exe run paper-dry --set run.seed=$k --threads $threads -o $d --resume"
-    (nohup nice -n 19 "$exe" run paper-dry --set run.seed="$k" --threads "$threads" -o "$d" --resume \
-      >"$runs/seed$k.out" 2>&1 &)
+    # (neighbor.skin: these runs began with 0.1, the default until session 20; a checkpoint
+    # resumes only with the configuration it was written with)
+    echo "seed $k: $exe run paper-dry --set run.seed=$k --set neighbor.skin=0.1 --threads $threads -o $d --resume"
+    (nohup nice -n 19 "$exe" run paper-dry --set run.seed="$k" --set neighbor.skin=0.1 \
+      --threads "$threads" -o "$d" --resume >"$runs/seed$k.out" 2>&1 &)
   done
 }
 
