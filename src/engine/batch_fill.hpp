@@ -138,37 +138,23 @@ __attribute__((TILTDEM_TARGET_V4)) inline void row_index(const std::uint32_t* of
 /// spring 0). Up to 7 places past the last appended lane are overwritten (the lane arrays have 8
 /// places of slack). Deferred slots of band partners (threaded loop) are not its business: the
 /// force loop matches them to the lanes afterwards (PairLoop::fill).
-__attribute__((TILTDEM_TARGET_V4)) inline std::size_t test8(const Entries& in, std::size_t n8,
-                                                            const Lanes& out_lanes, std::size_t c) {
+__attribute__((TILTDEM_TARGET_V4)) inline std::size_t test8(const Entries& in_ref, std::size_t n8,
+                                                            const Lanes& lanes_ref, std::size_t c) {
+  // Local copies, whose members stay in registers: the vector stores below may alias anything
+  // (the intrinsics' types are may_alias), so members read through the references would be
+  // reloaded after every store.
+  const Entries in = in_ref;
+  const Lanes out_lanes = lanes_ref;
   const __m512d range = _mm512_set1_pd(in.range), margin = _mm512_set1_pd(in.apart_margin);
   const __m256i base = _mm256_set1_epi32(static_cast<int>(in.base));
-  // The pointers in locals: the vector stores may alias anything (the intrinsics' types are
-  // may_alias), so members read through `in` / `out_lanes` would be reloaded after every store.
-  const PosR* const posr = in.posr;
-  const std::uint32_t* const partner = in.partner;
-  const std::uint32_t* const row_of = in.row_of;
-  std::uint8_t* const flags = in.flags;
-  Vec3* const hist = in.hist;
-  const std::uint32_t e0 = in.e0;
-  const bool idle = in.idle;
-  std::uint32_t* const le = out_lanes.e;
-  std::uint32_t* const lj = out_lanes.j;
-  std::uint32_t* const lr = out_lanes.r;
-  double* const ldx = out_lanes.dx;
-  double* const ldy = out_lanes.dy;
-  double* const ldz = out_lanes.dz;
-  double* const lxix = out_lanes.xix;
-  double* const lxiy = out_lanes.xiy;
-  double* const lxiz = out_lanes.xiz;
-  long long* const lflags = out_lanes.flags;
   const __m256i step = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
   for (std::size_t k = 0; k < n8; k += 8) {
-    const __m256i rel = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row_of + k));
+    const __m256i rel = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(in.row_of + k));
     alignas(32) std::uint32_t ii[8];
     _mm256_store_si256(reinterpret_cast<__m256i*>(ii), _mm256_add_epi32(rel, base));
     __m512d xi, yi, zi, ri, xj, yj, zj, rj;
-    detail::load8(posr, ii, xi, yi, zi, ri);
-    detail::load8(posr, partner + k, xj, yj, zj, rj);
+    detail::load8(in.posr, ii, xi, yi, zi, ri);
+    detail::load8(in.posr, in.partner + k, xj, yj, zj, rj);
     // scalar: dx = px[j] - xi, d2 = dx * dx + dy * dy + dz * dz, rsum = ri + rad[j]
     const __m512d dx = _mm512_sub_pd(xj, xi), dy = _mm512_sub_pd(yj, yi),
                   dz = _mm512_sub_pd(zj, zi);
@@ -178,9 +164,9 @@ __attribute__((TILTDEM_TARGET_V4)) inline std::size_t test8(const Entries& in, s
     const __m512d reach = _mm512_add_pd(rsum, range);
     // out_of_reach: (d2 >= reach^2) | (idle & flags == 0 & d2 > rsum^2 margin)
     __mmask8 out = _mm512_cmp_pd_mask(d2, _mm512_mul_pd(reach, reach), _CMP_GE_OQ);
-    const __m128i fl = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(flags + k));
+    const __m128i fl = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(in.flags + k));
     const __mmask16 has_state = _mm_test_epi8_mask(fl, fl);
-    if (idle) {
+    if (in.idle) {
       const __mmask8 apart =
           _mm512_cmp_pd_mask(d2, _mm512_mul_pd(_mm512_mul_pd(rsum, rsum), margin), _CMP_GT_OQ);
       out |= static_cast<__mmask8>(apart & ~has_state);
@@ -188,17 +174,20 @@ __attribute__((TILTDEM_TARGET_V4)) inline std::size_t test8(const Entries& in, s
     // A contact or bridge that ends here (rare): state reset.
     for (unsigned reset = out & has_state; reset != 0; reset &= reset - 1) {
       const unsigned q = static_cast<unsigned>(__builtin_ctz(reset));
-      flags[k + q] = 0;
-      hist[k + q] = Vec3{};
+      in.flags[k + q] = 0;
+      in.hist[k + q] = Vec3{};
     }
     const __mmask8 keep = static_cast<__mmask8>(~out);
-    const __m256i e = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(e0 + k)), step);
-    const __m256i j = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(partner + k));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(le + c), _mm256_maskz_compress_epi32(keep, e));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(lj + c), _mm256_maskz_compress_epi32(keep, j));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(lr + c), _mm256_maskz_compress_epi32(keep, rel));
+    const __m256i e = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(in.e0 + k)), step);
+    const __m256i j = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(in.partner + k));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.e + c),
+                        _mm256_maskz_compress_epi32(keep, e));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.j + c),
+                        _mm256_maskz_compress_epi32(keep, j));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_lanes.r + c),
+                        _mm256_maskz_compress_epi32(keep, rel));
     // Springs of the 8 entries (24 consecutive doubles) into x, y, z vectors, and the flags.
-    const double* h = &hist[k].x;
+    const double* h = &in.hist[k].x;
     const V8 ha = reinterpret_cast<V8>(_mm512_loadu_pd(h));
     const V8 hb = reinterpret_cast<V8>(_mm512_loadu_pd(h + 8));
     const V8 hc = reinterpret_cast<V8>(_mm512_loadu_pd(h + 16));
@@ -208,14 +197,17 @@ __attribute__((TILTDEM_TARGET_V4)) inline std::size_t test8(const Entries& in, s
                                           hc, 0, 1, 2, 3, 4, 8, 11, 14);
     const V8 hz = __builtin_shufflevector(__builtin_shufflevector(ha, hb, 2, 5, 8, 11, 14, 0, 0, 0),
                                           hc, 0, 1, 2, 3, 4, 9, 12, 15);
-    _mm512_storeu_pd(lxix + c, _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hx)));
-    _mm512_storeu_pd(lxiy + c, _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hy)));
-    _mm512_storeu_pd(lxiz + c, _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hz)));
-    _mm512_storeu_si512(lflags + c,
+    _mm512_storeu_pd(out_lanes.xix + c,
+                     _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hx)));
+    _mm512_storeu_pd(out_lanes.xiy + c,
+                     _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hy)));
+    _mm512_storeu_pd(out_lanes.xiz + c,
+                     _mm512_maskz_compress_pd(keep, reinterpret_cast<__m512d>(hz)));
+    _mm512_storeu_si512(out_lanes.flags + c,
                         _mm512_maskz_compress_epi64(keep, _mm512_maskz_cvtepu8_epi64(0xFF, fl)));
-    _mm512_storeu_pd(ldx + c, _mm512_maskz_compress_pd(keep, dx));
-    _mm512_storeu_pd(ldy + c, _mm512_maskz_compress_pd(keep, dy));
-    _mm512_storeu_pd(ldz + c, _mm512_maskz_compress_pd(keep, dz));
+    _mm512_storeu_pd(out_lanes.dx + c, _mm512_maskz_compress_pd(keep, dx));
+    _mm512_storeu_pd(out_lanes.dy + c, _mm512_maskz_compress_pd(keep, dy));
+    _mm512_storeu_pd(out_lanes.dz + c, _mm512_maskz_compress_pd(keep, dz));
     c += static_cast<std::size_t>(__builtin_popcount(keep));
   }
   return c;
@@ -260,18 +252,8 @@ struct LaneData {
 __attribute__((TILTDEM_TARGET_V4)) inline void lane_data8(const KinR* rec, std::uint32_t base,
                                                           const std::uint32_t* r,
                                                           const std::uint32_t* j, std::size_t c8,
-                                                          const LaneData& out) {
-  // (the pointers in locals, as in test8)
-  double* const ori = out.ri;
-  double* const orj = out.rj;
-  double* const omi = out.mi;
-  double* const omj = out.mj;
-  double* const odvx = out.dvx;
-  double* const odvy = out.dvy;
-  double* const odvz = out.dvz;
-  double* const owsx = out.wsx;
-  double* const owsy = out.wsy;
-  double* const owsz = out.wsz;
+                                                          const LaneData& out_ref) {
+  const LaneData out = out_ref;  // (a local copy, as in test8)
   for (std::size_t k = 0; k < c8; k += 8) {
     alignas(32) std::uint32_t ii[8];
     for (int q = 0; q < 8; ++q) ii[q] = base + r[k + q];
@@ -280,16 +262,16 @@ __attribute__((TILTDEM_TARGET_V4)) inline void lane_data8(const KinR* rec, std::
     detail::load8(rec, j + k, b);
     // fields: 0 vx, 1 vy, 2 vz, 3 m, 4 wx, 5 wy, 6 wz, 7 r
     const V8 ri = a[7], rj = b[7];
-    *reinterpret_cast<V8*>(ori + k) = ri;
-    *reinterpret_cast<V8*>(orj + k) = rj;
-    *reinterpret_cast<V8*>(omi + k) = a[3];
-    *reinterpret_cast<V8*>(omj + k) = b[3];
-    *reinterpret_cast<V8*>(odvx + k) = a[0] - b[0];
-    *reinterpret_cast<V8*>(odvy + k) = a[1] - b[1];
-    *reinterpret_cast<V8*>(odvz + k) = a[2] - b[2];
-    *reinterpret_cast<V8*>(owsx + k) = ri * a[4] + rj * b[4];
-    *reinterpret_cast<V8*>(owsy + k) = ri * a[5] + rj * b[5];
-    *reinterpret_cast<V8*>(owsz + k) = ri * a[6] + rj * b[6];
+    *reinterpret_cast<V8*>(out.ri + k) = ri;
+    *reinterpret_cast<V8*>(out.rj + k) = rj;
+    *reinterpret_cast<V8*>(out.mi + k) = a[3];
+    *reinterpret_cast<V8*>(out.mj + k) = b[3];
+    *reinterpret_cast<V8*>(out.dvx + k) = a[0] - b[0];
+    *reinterpret_cast<V8*>(out.dvy + k) = a[1] - b[1];
+    *reinterpret_cast<V8*>(out.dvz + k) = a[2] - b[2];
+    *reinterpret_cast<V8*>(out.wsx + k) = ri * a[4] + rj * b[4];
+    *reinterpret_cast<V8*>(out.wsy + k) = ri * a[5] + rj * b[5];
+    *reinterpret_cast<V8*>(out.wsz + k) = ri * a[6] + rj * b[6];
   }
 }
 #endif
