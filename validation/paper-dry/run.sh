@@ -44,9 +44,10 @@ start() {
     fi
     # (neighbor.skin: these runs began with 0.1, the default until session 20; a checkpoint
     # resumes only with the configuration it was written with)
-    echo "seed $k: $exe run paper-dry --set run.seed=$k --set neighbor.skin=0.1 --threads $threads -o $d --resume"
-    (nohup nice -n 19 "$exe" run paper-dry --set run.seed="$k" --set neighbor.skin=0.1 \
-      --threads "$threads" -o "$d" --resume >"$runs/seed$k.out" 2>&1 &)
+    local args=(run paper-dry --set run.seed="$k" --set neighbor.skin=0.1 --threads "$threads"
+                -o "$d" --resume)
+    echo "seed $k: $exe ${args[*]}"
+    (nohup nice -n 19 "$exe" "${args[@]}" >"$runs/seed$k.out" 2>&1 &)
   done
 }
 
