@@ -419,12 +419,22 @@ struct PairLoop {
     // lane c without a branch.
     // `with_slots` (Parallel): the deferred slots of band partners are handled here, entry by
     // entry (otherwise by the merge below).
+    // `rec`: the partner's position and radius from the records instead of the arrays (the same
+    // values; with threads, the partner may be another core's band particle, whose records this
+    // core reads anyway, and a line of the arrays read here would cost that core an
+    // invalidation when it drifts the particle).
     const auto test = [&](std::uint32_t e, std::uint32_t r, double xi_, double yi, double zi,
-                          double ri, bool with_slots) {
+                          double ri, bool with_slots, const PosR* rec) {
       const std::uint32_t j = partner[e];
-      const double dx = px[j] - xi_, dy = py[j] - yi, dz = pz[j] - zi;
+      double xj, yj, zj, rj;
+      if (rec != nullptr) {
+        xj = rec[j].x, yj = rec[j].y, zj = rec[j].z, rj = rec[j].r;
+      } else {
+        xj = px[j], yj = py[j], zj = pz[j], rj = rad[j];
+      }
+      const double dx = xj - xi_, dy = yj - yi, dz = zj - zi;
       const double d2 = dx * dx + dy * dy + dz * dz;
-      const double rsum = ri + rad[j];
+      const double rsum = ri + rj;
       const std::uint8_t f = flg[e];
       const Vec3 h = hist[e];
       const bool out = out_of_reach(d2, rsum, range, f, idle);
@@ -475,7 +485,7 @@ struct PairLoop {
       c = batch_fill::test8(in, n8, lanes, c);
       for (std::uint32_t k = n8; k < ne; ++k) {
         const std::uint32_t r = li.row_of[k], ii = base + r;
-        test(e0 + k, r, px[ii], py[ii], pz[ii], rad[ii], false);
+        test(e0 + k, r, px[ii], py[ii], pz[ii], rad[ii], false, part.posr.data());
       }
       if constexpr (Parallel) {
         // The entries of [e0, e1) with a band partner (defer_entry, in entry order) meet the
@@ -501,7 +511,7 @@ struct PairLoop {
       for (std::uint32_t ii = base; ii < (cut ? base + 1 : i); ++ii) {
         const double xi_ = px[ii], yi = py[ii], zi = pz[ii], ri = rad[ii];
         const std::uint32_t eb = std::max(offset[ii], e0), ee = std::min(offset[ii + 1], e1);
-        for (std::uint32_t e = eb; e < ee; ++e) test(e, ii - base, xi_, yi, zi, ri, true);
+        for (std::uint32_t e = eb; e < ee; ++e) test(e, ii - base, xi_, yi, zi, ri, true, nullptr);
       }
     }
     cur = {i, e1, dc};
@@ -522,15 +532,28 @@ struct PairLoop {
       batch_fill::lane_data8(part.kinr.data(), base, li.r, li.j, c8, out);
     }
 #endif
-    for (std::size_t k = c8; k < c; ++k) {
-      const std::uint32_t ii = base + li.r[k], j = li.j[k];
-      const double ri = rad[ii], rj = rad[j];
-      b.ri[k] = ri, b.rj[k] = rj, b.mi[k] = mass[ii], b.mj[k] = mass[j];
-      b.dvx[k] = vx[ii] - vx[j], b.dvy[k] = vy[ii] - vy[j], b.dvz[k] = vz[ii] - vz[j];
+    // The other lanes one by one, given the partner's values: with the records (the last c % 8
+    // lanes) from its record, as in the range test, otherwise from the arrays.
+    const auto lane = [&](std::size_t k, std::uint32_t ii, double vxj, double vyj, double vzj,
+                          double mj, double wxj, double wyj, double wzj, double rj) {
+      const double ri = rad[ii];
+      b.ri[k] = ri, b.rj[k] = rj, b.mi[k] = mass[ii], b.mj[k] = mj;
+      b.dvx[k] = vx[ii] - vxj, b.dvy[k] = vy[ii] - vyj, b.dvz[k] = vz[ii] - vzj;
       // R_i w_i + R_j w_j, as the scalar `ri * wi + rj * wj`
-      b.wsx[k] = ri * wx[ii] + rj * wx[j];
-      b.wsy[k] = ri * wy[ii] + rj * wy[j];
-      b.wsz[k] = ri * wz[ii] + rj * wz[j];
+      b.wsx[k] = ri * wx[ii] + rj * wxj;
+      b.wsy[k] = ri * wy[ii] + rj * wyj;
+      b.wsz[k] = ri * wz[ii] + rj * wzj;
+    };
+    if (part.records) {
+      for (std::size_t k = c8; k < c; ++k) {
+        const KinR& q = part.kinr[li.j[k]];
+        lane(k, base + li.r[k], q.vx, q.vy, q.vz, q.m, q.wx, q.wy, q.wz, q.r);
+      }
+    } else {
+      for (std::size_t k = c8; k < c; ++k) {
+        const std::uint32_t j = li.j[k];
+        lane(k, base + li.r[k], vx[j], vy[j], vz[j], mass[j], wx[j], wy[j], wz[j], rad[j]);
+      }
     }
     return c;
   }
